@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Builds both FMUs in release mode and packages them as dist/<modelIdentifier>.fmu
+# (modelDescription.xml at the root, binaries/linux64/<modelIdentifier>.so).
+set -euo pipefail
+cd "$(dirname "$0")"
+
+if ! command -v cargo >/dev/null; then
+  echo "build_fmu.sh: cargo not found (install Rust with rustup)" >&2
+  exit 1
+fi
+cargo build --release --workspace --quiet
+
+declare -A CRATE=(
+  [CompliantMechanism]=compliant_mechanism
+  [FeedbackLinearizingController]=feedback_linearizing_controller
+)
+mkdir -p dist
+for model in CompliantMechanism FeedbackLinearizingController; do
+  stage=$(mktemp -d)
+  mkdir -p "$stage/binaries/linux64"
+  cp "modelDescription/$model.xml" "$stage/modelDescription.xml"
+  cp "target/release/lib${CRATE[$model]}.so" "$stage/binaries/linux64/$model.so"
+  rm -f "dist/$model.fmu"
+  python3 - "$stage" "dist/$model.fmu" <<'PY'
+import os, sys, zipfile
+stage, out = sys.argv[1], sys.argv[2]
+with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+    for root, _, files in os.walk(stage):
+        for f in sorted(files):
+            path = os.path.join(root, f)
+            z.write(path, os.path.relpath(path, stage))
+PY
+  rm -rf "$stage"
+  echo "built $(pwd)/dist/$model.fmu"
+done

@@ -1,0 +1,3 @@
+//! The CompliantMechanism FMU: the plant model behind the shared FMI 2.0 layer.
+
+compliant_fmu::export_fmi2!(compliant_fmu::plant::Plant);

@@ -1,0 +1,121 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="CompliantMechanism"
+  guid="{6f1c2a9e-4b7d-4c1e-9a53-0c2d8e71b4a1}"
+  description="MEMS compliant folded-beam (double parallel arm) suspension with exact elastica stiffness, lumped mass-damper shuttle and slider-crank output (Tekes, Sonmez, Guvenc, Mech. Mach. Theory 45 (2010))"
+  generationTool="compliant_fmu (Rust)"
+  version="0.1.0"
+  variableNamingConvention="flat"
+  numberOfEventIndicators="0">
+
+  <CoSimulation
+    modelIdentifier="CompliantMechanism"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"
+    canInterpolateInputs="false"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="false"
+    canSerializeFMUstate="false"
+    providesDirectionalDerivative="false"/>
+
+  <UnitDefinitions>
+    <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="um" factor="1e6"/></Unit>
+    <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
+    <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
+    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="uN" factor="1e6"/></Unit>
+    <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/><DisplayUnit name="MPa" factor="1e-6"/></Unit>
+    <Unit name="kg"><BaseUnit kg="1"/></Unit>
+    <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
+    <Unit name="m4"><BaseUnit m="4"/></Unit>
+    <Unit name="1"><BaseUnit/></Unit>
+  </UnitDefinitions>
+
+  <TypeDefinitions>
+    <SimpleType name="StiffnessModel" description="Which load-deflection law of one cantilever the suspension uses">
+      <Enumeration>
+        <Item name="exact" value="1" description="exact inextensible elastica (elliptic integrals)"/>
+        <Item name="rational_fit" value="2" description="the paper's rational fit, Eq. 12 (pole near u = 0.92)"/>
+        <Item name="linear" value="3" description="small-deflection beam theory, p = 3u"/>
+      </Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
+
+  <LogCategories>
+    <Category name="logStatusError" description="calls that returned fmi2Error or fmi2Fatal"/>
+    <Category name="logStatusDiscard" description="steps that returned fmi2Discard"/>
+    <Category name="logStatusWarning" description="warnings, e.g. bending stress beyond sigma_ult"/>
+    <Category name="logCalls" description="every FMI function call"/>
+  </LogCategories>
+
+  <DefaultExperiment startTime="0" stopTime="1e-4" tolerance="1e-9" stepSize="2e-8"/>
+
+  <ModelVariables>
+    <!-- 1 --> <ScalarVariable name="F" valueReference="1" causality="input" variability="continuous" description="actuator force on the shuttle">
+      <Real unit="N" displayUnit="uN" start="0"/></ScalarVariable>
+    <!-- 2 --> <ScalarVariable name="x" valueReference="2" causality="output" variability="continuous" initial="calculated" description="shuttle displacement from the unloaded position">
+      <Real unit="m" displayUnit="um"/></ScalarVariable>
+    <!-- 3 --> <ScalarVariable name="v" valueReference="3" causality="output" variability="continuous" initial="calculated" description="shuttle velocity">
+      <Real unit="m/s"/></ScalarVariable>
+    <!-- 4 --> <ScalarVariable name="theta" valueReference="4" causality="output" variability="continuous" initial="calculated" description="crank angle from top dead centre, in [0, pi]">
+      <Real unit="rad" displayUnit="deg"/></ScalarVariable>
+    <!-- 5 --> <ScalarVariable name="F_spring" valueReference="5" causality="output" variability="continuous" initial="calculated" description="suspension restoring force k_NF(x)">
+      <Real unit="N" displayUnit="uN"/></ScalarVariable>
+    <!-- 6 --> <ScalarVariable name="u_beam" valueReference="6" causality="output" variability="continuous" initial="calculated" description="normalized deflection dy/L of one cantilever">
+      <Real unit="1"/></ScalarVariable>
+    <!-- 7 --> <ScalarVariable name="sigma" valueReference="7" causality="output" variability="continuous" initial="calculated" description="peak bending stress at the cantilever clamp (Eq. 34)">
+      <Real unit="Pa" displayUnit="MPa"/></ScalarVariable>
+    <!-- 8 --> <ScalarVariable name="m" valueReference="10" causality="parameter" variability="fixed" initial="exact" description="shuttle mass">
+      <Real unit="kg" start="4.025e-12" min="0"/></ScalarVariable>
+    <!-- 9 --> <ScalarVariable name="c" valueReference="11" causality="parameter" variability="fixed" initial="exact" description="viscous damping of the shuttle (not in the paper; 1e-7 gives a damping ratio of about 0.014)">
+      <Real unit="N.s/m" start="1e-7" min="0"/></ScalarVariable>
+    <!-- 10 --> <ScalarVariable name="E" valueReference="12" causality="parameter" variability="fixed" initial="exact" description="Young's modulus (polysilicon)">
+      <Real unit="Pa" displayUnit="MPa" start="1.4e11" min="0"/></ScalarVariable>
+    <!-- 11 --> <ScalarVariable name="I" valueReference="13" causality="parameter" variability="fixed" initial="exact" description="second moment of area of one beam">
+      <Real unit="m4" start="7.1458e-24" min="0"/></ScalarVariable>
+    <!-- 12 --> <ScalarVariable name="L" valueReference="14" causality="parameter" variability="fixed" initial="exact" description="length of one cantilever (half of the 250 um arm)">
+      <Real unit="m" displayUnit="um" start="1.25e-4" min="0"/></ScalarVariable>
+    <!-- 13 --> <ScalarVariable name="h" valueReference="15" causality="parameter" variability="fixed" initial="exact" description="in-plane beam thickness (for the stress)">
+      <Real unit="m" displayUnit="um" start="3e-6" min="0"/></ScalarVariable>
+    <!-- 14 --> <ScalarVariable name="n_series" valueReference="16" causality="parameter" variability="fixed" initial="exact" description="cantilevers in series between frame and shuttle">
+      <Integer start="4" min="1"/></ScalarVariable>
+    <!-- 15 --> <ScalarVariable name="n_parallel" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="cantilever chains in parallel">
+      <Integer start="8" min="1"/></ScalarVariable>
+    <!-- 16 --> <ScalarVariable name="stiffness_model" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="load-deflection law: 1 exact, 2 rational_fit, 3 linear">
+      <Enumeration declaredType="StiffnessModel" start="1"/></ScalarVariable>
+    <!-- 17 --> <ScalarVariable name="r" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="crank length">
+      <Real unit="m" displayUnit="um" start="4e-5" min="0"/></ScalarVariable>
+    <!-- 18 --> <ScalarVariable name="l" valueReference="20" causality="parameter" variability="fixed" initial="exact" description="coupler length (not in the paper; 4 r chosen)">
+      <Real unit="m" displayUnit="um" start="1.6e-4" min="0"/></ScalarVariable>
+    <!-- 19 --> <ScalarVariable name="theta0" valueReference="21" causality="parameter" variability="fixed" initial="exact" description="crank angle at x = 0 (not in the paper; 30 deg chosen)">
+      <Real unit="rad" displayUnit="deg" start="0.5235987755982988" min="0" max="3.141592653589793"/></ScalarVariable>
+    <!-- 20 --> <ScalarVariable name="x0" valueReference="22" causality="parameter" variability="fixed" initial="exact" description="initial shuttle displacement">
+      <Real unit="m" displayUnit="um" start="0"/></ScalarVariable>
+    <!-- 21 --> <ScalarVariable name="v0" valueReference="23" causality="parameter" variability="fixed" initial="exact" description="initial shuttle velocity">
+      <Real unit="m/s" start="0"/></ScalarVariable>
+    <!-- 22 --> <ScalarVariable name="sigma_ult" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="ultimate tensile strength (polysilicon); a warning is logged beyond it">
+      <Real unit="Pa" displayUnit="MPa" start="9.3e8" min="0"/></ScalarVariable>
+  </ModelVariables>
+
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="2" dependencies=""/>
+      <Unknown index="3" dependencies=""/>
+      <Unknown index="4" dependencies=""/>
+      <Unknown index="5" dependencies=""/>
+      <Unknown index="6" dependencies=""/>
+      <Unknown index="7" dependencies=""/>
+    </Outputs>
+    <InitialUnknowns>
+      <Unknown index="2" dependencies="20"/>
+      <Unknown index="3" dependencies="21"/>
+      <Unknown index="4" dependencies="17 18 19 20"/>
+      <Unknown index="5" dependencies="10 11 12 14 15 16 20"/>
+      <Unknown index="6" dependencies="12 14 20"/>
+      <Unknown index="7" dependencies="10 12 13 14 16 20"/>
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>

@@ -1,0 +1,160 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription
+  fmiVersion="2.0"
+  modelName="FeedbackLinearizingController"
+  guid="{b3e0d5f2-8a61-4f3c-bc27-5d9e1a4c7f08}"
+  description="State feedback linearization of the compliant folded-beam mechanism with PD(+I) tracking of rotational dwell motions of its slider-crank (Tekes, Sonmez, Guvenc, Mech. Mach. Theory 45 (2010))"
+  generationTool="compliant_fmu (Rust)"
+  version="0.1.0"
+  variableNamingConvention="flat"
+  numberOfEventIndicators="0">
+
+  <CoSimulation
+    modelIdentifier="FeedbackLinearizingController"
+    needsExecutionTool="false"
+    canHandleVariableCommunicationStepSize="true"
+    canInterpolateInputs="false"
+    maxOutputDerivativeOrder="0"
+    canRunAsynchronuously="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="false"
+    canSerializeFMUstate="false"
+    providesDirectionalDerivative="false"/>
+
+  <UnitDefinitions>
+    <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="um" factor="1e6"/></Unit>
+    <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
+    <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
+    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="uN" factor="1e6"/></Unit>
+    <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/><DisplayUnit name="MPa" factor="1e-6"/></Unit>
+    <Unit name="kg"><BaseUnit kg="1"/></Unit>
+    <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
+    <Unit name="m4"><BaseUnit m="4"/></Unit>
+    <Unit name="1"><BaseUnit/></Unit>
+    <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
+    <Unit name="1/s"><BaseUnit s="-1"/></Unit>
+    <Unit name="1/s2"><BaseUnit s="-2"/></Unit>
+    <Unit name="1/s3"><BaseUnit s="-3"/></Unit>
+    <Unit name="s"><BaseUnit s="1"/></Unit>
+  </UnitDefinitions>
+
+  <TypeDefinitions>
+    <SimpleType name="StiffnessModel" description="Which load-deflection law of one cantilever the suspension uses">
+      <Enumeration>
+        <Item name="exact" value="1" description="exact inextensible elastica (elliptic integrals)"/>
+        <Item name="rational_fit" value="2" description="the paper's rational fit, Eq. 12 (pole near u = 0.92)"/>
+        <Item name="linear" value="3" description="small-deflection beam theory, p = 3u"/>
+      </Enumeration>
+    </SimpleType>
+    <SimpleType name="ReferenceSource" description="Where the controller's reference comes from">
+      <Enumeration>
+        <Item name="profile" value="1" description="the crank dwell profile in the parameter profile"/>
+        <Item name="external" value="2" description="the inputs x_ref_in, v_ref_in, a_ref_in"/>
+      </Enumeration>
+    </SimpleType>
+  </TypeDefinitions>
+
+  <LogCategories>
+    <Category name="logStatusError" description="calls that returned fmi2Error or fmi2Fatal"/>
+    <Category name="logStatusDiscard" description="steps that returned fmi2Discard"/>
+    <Category name="logStatusWarning" description="warnings"/>
+    <Category name="logCalls" description="every FMI function call"/>
+  </LogCategories>
+
+  <DefaultExperiment startTime="0" stopTime="1.5e-4" tolerance="1e-9" stepSize="2e-8"/>
+
+  <ModelVariables>
+    <!-- 1 --> <ScalarVariable name="x" valueReference="1" causality="input" variability="continuous" description="measured shuttle displacement (the plant's output x)">
+      <Real unit="m" displayUnit="um" start="0"/></ScalarVariable>
+    <!-- 2 --> <ScalarVariable name="v" valueReference="2" causality="input" variability="continuous" description="measured shuttle velocity (the plant's output v)">
+      <Real unit="m/s" start="0"/></ScalarVariable>
+    <!-- 3 --> <ScalarVariable name="x_ref_in" valueReference="3" causality="input" variability="continuous" description="external shuttle reference position (reference = external)">
+      <Real unit="m" displayUnit="um" start="0"/></ScalarVariable>
+    <!-- 4 --> <ScalarVariable name="v_ref_in" valueReference="4" causality="input" variability="continuous" description="external shuttle reference velocity (reference = external)">
+      <Real unit="m/s" start="0"/></ScalarVariable>
+    <!-- 5 --> <ScalarVariable name="a_ref_in" valueReference="5" causality="input" variability="continuous" description="external shuttle reference acceleration (reference = external)">
+      <Real unit="m/s2" start="0"/></ScalarVariable>
+    <!-- 6 --> <ScalarVariable name="F" valueReference="30" causality="output" variability="continuous" initial="calculated" description="force command for the plant's input F, held over the next step">
+      <Real unit="N" displayUnit="uN"/></ScalarVariable>
+    <!-- 7 --> <ScalarVariable name="x_ref" valueReference="31" causality="output" variability="continuous" initial="calculated" description="shuttle reference position in force">
+      <Real unit="m" displayUnit="um"/></ScalarVariable>
+    <!-- 8 --> <ScalarVariable name="v_ref" valueReference="32" causality="output" variability="continuous" initial="calculated" description="shuttle reference velocity in force">
+      <Real unit="m/s"/></ScalarVariable>
+    <!-- 9 --> <ScalarVariable name="a_ref" valueReference="33" causality="output" variability="continuous" initial="calculated" description="shuttle reference acceleration in force">
+      <Real unit="m/s2"/></ScalarVariable>
+    <!-- 10 --> <ScalarVariable name="theta_ref" valueReference="34" causality="output" variability="continuous" initial="calculated" description="crank reference angle">
+      <Real unit="rad" displayUnit="deg"/></ScalarVariable>
+    <!-- 11 --> <ScalarVariable name="theta" valueReference="35" causality="output" variability="continuous" initial="calculated" description="crank angle computed from the measured x">
+      <Real unit="rad" displayUnit="deg"/></ScalarVariable>
+    <!-- 12 --> <ScalarVariable name="e_x" valueReference="36" causality="output" variability="continuous" initial="calculated" description="tracking error x_ref - x">
+      <Real unit="m" displayUnit="um"/></ScalarVariable>
+    <!-- 13 --> <ScalarVariable name="e_theta" valueReference="37" causality="output" variability="continuous" initial="calculated" description="crank angle error theta_ref - theta">
+      <Real unit="rad" displayUnit="deg"/></ScalarVariable>
+    <!-- 14 --> <ScalarVariable name="m" valueReference="10" causality="parameter" variability="fixed" initial="exact" description="shuttle mass (the controller's model of the plant)">
+      <Real unit="kg" start="4.025e-12" min="0"/></ScalarVariable>
+    <!-- 15 --> <ScalarVariable name="c" valueReference="11" causality="parameter" variability="fixed" initial="exact" description="viscous damping of the shuttle (not in the paper; 1e-7 gives a damping ratio of about 0.014)">
+      <Real unit="N.s/m" start="1e-7" min="0"/></ScalarVariable>
+    <!-- 16 --> <ScalarVariable name="E" valueReference="12" causality="parameter" variability="fixed" initial="exact" description="Young's modulus (polysilicon)">
+      <Real unit="Pa" displayUnit="MPa" start="1.4e11" min="0"/></ScalarVariable>
+    <!-- 17 --> <ScalarVariable name="I" valueReference="13" causality="parameter" variability="fixed" initial="exact" description="second moment of area of one beam">
+      <Real unit="m4" start="7.1458e-24" min="0"/></ScalarVariable>
+    <!-- 18 --> <ScalarVariable name="L" valueReference="14" causality="parameter" variability="fixed" initial="exact" description="length of one cantilever (half of the 250 um arm)">
+      <Real unit="m" displayUnit="um" start="1.25e-4" min="0"/></ScalarVariable>
+    <!-- 19 --> <ScalarVariable name="h" valueReference="15" causality="parameter" variability="fixed" initial="exact" description="in-plane beam thickness (for the stress)">
+      <Real unit="m" displayUnit="um" start="3e-6" min="0"/></ScalarVariable>
+    <!-- 20 --> <ScalarVariable name="n_series" valueReference="16" causality="parameter" variability="fixed" initial="exact" description="cantilevers in series between frame and shuttle">
+      <Integer start="4" min="1"/></ScalarVariable>
+    <!-- 21 --> <ScalarVariable name="n_parallel" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="cantilever chains in parallel">
+      <Integer start="8" min="1"/></ScalarVariable>
+    <!-- 22 --> <ScalarVariable name="stiffness_model" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="load-deflection law: 1 exact, 2 rational_fit, 3 linear">
+      <Enumeration declaredType="StiffnessModel" start="1"/></ScalarVariable>
+    <!-- 23 --> <ScalarVariable name="r" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="crank length">
+      <Real unit="m" displayUnit="um" start="4e-5" min="0"/></ScalarVariable>
+    <!-- 24 --> <ScalarVariable name="l" valueReference="20" causality="parameter" variability="fixed" initial="exact" description="coupler length (not in the paper; 4 r chosen)">
+      <Real unit="m" displayUnit="um" start="1.6e-4" min="0"/></ScalarVariable>
+    <!-- 25 --> <ScalarVariable name="theta0" valueReference="21" causality="parameter" variability="fixed" initial="exact" description="crank angle at x = 0 (not in the paper; 30 deg chosen)">
+      <Real unit="rad" displayUnit="deg" start="0.5235987755982988" min="0" max="3.141592653589793"/></ScalarVariable>
+    <!-- 26 --> <ScalarVariable name="Kp" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="proportional gain: omega_c^2 with omega_c = 2 pi 60 kHz">
+      <Real unit="1/s2" start="1.4212230337568676e11" min="0"/></ScalarVariable>
+    <!-- 27 --> <ScalarVariable name="Kd" valueReference="41" causality="parameter" variability="fixed" initial="exact" description="derivative gain: 2 zeta omega_c with zeta = 1">
+      <Real unit="1/s" start="7.539822368615503e5" min="0"/></ScalarVariable>
+    <!-- 28 --> <ScalarVariable name="Ki" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="integral gain (0: the paper's PD); stable for 0 &lt;= Ki &lt; Kp Kd">
+      <Real unit="1/s3" start="0" min="0"/></ScalarVariable>
+    <!-- 29 --> <ScalarVariable name="F_min" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="lower actuator force limit">
+      <Real unit="N" displayUnit="uN" start="-1e-3"/></ScalarVariable>
+    <!-- 30 --> <ScalarVariable name="F_max" valueReference="44" causality="parameter" variability="fixed" initial="exact" description="upper actuator force limit">
+      <Real unit="N" displayUnit="uN" start="1e-3"/></ScalarVariable>
+    <!-- 31 --> <ScalarVariable name="reference" valueReference="45" causality="parameter" variability="fixed" initial="exact" description="where the reference comes from: 1 profile, 2 external inputs">
+      <Enumeration declaredType="ReferenceSource" start="1"/></ScalarVariable>
+    <!-- 32 --> <ScalarVariable name="profile" valueReference="46" causality="parameter" variability="fixed" initial="exact" description="crank dwell profile: a preset name (case1, case2) or a text in the profile grammar">
+      <String start="case1"/></ScalarVariable>
+    <!-- 33 --> <ScalarVariable name="sampled_data_compensation" valueReference="47" causality="parameter" variability="fixed" initial="exact" description="true: compensate for the force being held over a step (second order); false: the paper's law at each communication point">
+      <Boolean start="true"/></ScalarVariable>
+    <!-- 34 --> <ScalarVariable name="T_s" valueReference="48" causality="parameter" variability="fixed" initial="exact" description="step the compensation assumes before the first fmi2DoStep (later: the last step's size)">
+      <Real unit="s" start="2e-8" min="0"/></ScalarVariable>
+  </ModelVariables>
+
+  <ModelStructure>
+    <Outputs>
+      <Unknown index="6" dependencies="1 2 3 4 5"/>
+      <Unknown index="7" dependencies="3"/>
+      <Unknown index="8" dependencies="4"/>
+      <Unknown index="9" dependencies="5"/>
+      <Unknown index="10" dependencies="3"/>
+      <Unknown index="11" dependencies="1"/>
+      <Unknown index="12" dependencies="1 3"/>
+      <Unknown index="13" dependencies="1 3"/>
+    </Outputs>
+    <InitialUnknowns>
+      <Unknown index="6" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="7" dependencies="3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="8" dependencies="4 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="9" dependencies="5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="10" dependencies="3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="11" dependencies="1 23 24 25"/>
+      <Unknown index="12" dependencies="1 3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="13" dependencies="1 3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>

@@ -1,0 +1,9 @@
+//! Control core: the crank-angle dwell-motion reference and the feedback-linearizing tracking law.
+//!
+//! - [`profile`]: rise / dwell / return crank-angle profiles θ(t) \[rad\], a small text grammar for them,
+//!   the Case I / Case II presets, and the shuttle reference x_ref(t) through the exact slider–crank.
+//! - [`law`]: F = m·w + c·v + k_NF(x) with a PID outer loop, saturation with anti-windup, and an
+//!   optional compensation for the force being held over each communication step.
+
+pub mod law;
+pub mod profile;

@@ -1,0 +1,425 @@
+//! The controller: feedback linearization of the mechanism with PD(+I) tracking (the paper's
+//! Eq. 27–33, [`crate::control::law`]) of a crank dwell profile ([`crate::control::profile`]) or
+//! of an external shuttle reference. The force it outputs depends directly on the measured x and
+//! v: a master sets them at t_k, reads F, hands it to the plant and steps both from t_k.
+
+use crate::control::law::{Command, ExternalReference, Gains, Law, LawState, Limits};
+use crate::control::profile::{Profile, Reference};
+use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, Variable, variables};
+use crate::mechanism::MechanismParameters;
+use crate::physics::slider_crank::SliderCrank;
+use crate::physics::suspension::Suspension;
+
+/// The interface generated from `modelDescription/FeedbackLinearizingController.xml`.
+pub mod interface {
+    use crate::fmi2::{Causality, Initial, Kind, Start, Variability, Variable};
+    include!(concat!(
+        env!("OUT_DIR"),
+        "/FeedbackLinearizingController.rs"
+    ));
+}
+use interface::vr;
+
+/// Where the reference comes from (the `reference` Enumeration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ReferenceSource {
+    Profile = 1,
+    External = 2,
+}
+
+/// Everything that is fixed once the parameters are: checked and built.
+#[derive(Debug, Clone)]
+struct Built {
+    law: Law,
+    spring: Suspension,
+    crank: SliderCrank,
+    profile: Option<Profile>,
+}
+
+/// The parameters as set.
+#[derive(Debug, Clone)]
+struct Parameters {
+    mechanism: MechanismParameters,
+    gains: Gains,
+    limits: Limits,
+    source: ReferenceSource,
+    profile: String,
+    compensation: bool,
+    /// Step [s] the compensation assumes before the first `fmi2DoStep`.
+    t_s: f64,
+}
+
+impl Parameters {
+    fn build(&self) -> Result<Built, ModelError> {
+        let mechanism = &self.mechanism;
+        let law = Law::new(
+            mechanism.m,
+            mechanism.c,
+            self.gains,
+            self.limits,
+            self.compensation,
+        )?;
+        let profile = match self.source {
+            ReferenceSource::Profile => Some(
+                Profile::parse(&self.profile, mechanism.theta0)
+                    .map_err(|e| ModelError(format!("parameter 'profile': {e}")))?,
+            ),
+            ReferenceSource::External => None,
+        };
+        Ok(Built {
+            law,
+            spring: mechanism.suspension()?,
+            crank: mechanism.crank()?,
+            profile,
+        })
+    }
+}
+
+/// The inputs: measured state and the external reference.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Inputs {
+    x: f64,
+    v: f64,
+    external: Reference,
+}
+
+/// The outputs at the current time for the current inputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Outputs {
+    command: Command,
+    theta: f64,
+    /// The external-reference history including the sample of this time point.
+    external: ExternalReference,
+}
+
+/// The FeedbackLinearizingController model.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    parameters: Parameters,
+    built: Option<Built>,
+    inputs: Inputs,
+    /// Time [s] of the current communication point.
+    t: f64,
+    /// Step [s] the next force is computed for.
+    h_next: f64,
+    /// Integral of the error, as of `t`.
+    state: LawState,
+    /// External-reference history up to the previous communication point.
+    external: ExternalReference,
+    /// Outputs for the current inputs (None: to be computed).
+    outputs: Option<Outputs>,
+}
+
+impl Controller {
+    fn name(vr: ValueReference) -> &'static str {
+        variables::find(interface::VARIABLES, vr).map_or("?", |v| v.name)
+    }
+
+    fn parameters_changed(&mut self) {
+        self.built = None;
+        self.outputs = None;
+    }
+
+    fn built(&mut self) -> Result<&Built, ModelError> {
+        if self.built.is_none() {
+            self.built = Some(self.parameters.build()?);
+        }
+        Ok(self.built.as_ref().expect("just built"))
+    }
+
+    /// Computes (or returns the cached) outputs for the current time and inputs.
+    fn outputs(&mut self) -> Result<Outputs, ModelError> {
+        if let Some(o) = self.outputs {
+            return Ok(o);
+        }
+        let (t, h, inputs, state) = (self.t, self.h_next, self.inputs, self.state);
+        let mut external = self.external;
+        let built = self.built()?;
+        let (x_min, x_max) = built.crank.x_range();
+        let command = match &built.profile {
+            Some(profile) => {
+                let reference = |s: f64| profile.reference(&built.crank, s);
+                built
+                    .law
+                    .command(&built.spring, &reference, &state, t, h, inputs.x, inputs.v)?
+            }
+            None => {
+                let mut r = inputs.external;
+                r.theta = built.crank.theta_of_x(r.x.clamp(x_min, x_max))?;
+                external.update(t, r);
+                let reference = |s: f64| {
+                    let mut at = external.at(s);
+                    at.theta = r.theta;
+                    at
+                };
+                built
+                    .law
+                    .command(&built.spring, &reference, &state, t, h, inputs.x, inputs.v)?
+            }
+        };
+        let theta = built.crank.theta_of_x(inputs.x.clamp(x_min, x_max))?;
+        let outputs = Outputs {
+            command,
+            theta,
+            external,
+        };
+        self.outputs = Some(outputs);
+        Ok(outputs)
+    }
+
+    fn set_input(&mut self, vr: ValueReference, value: f64) -> bool {
+        let slot = match vr {
+            vr::x => &mut self.inputs.x,
+            vr::v => &mut self.inputs.v,
+            vr::x_ref_in => &mut self.inputs.external.x,
+            vr::v_ref_in => &mut self.inputs.external.v,
+            vr::a_ref_in => &mut self.inputs.external.a,
+            _ => return false,
+        };
+        if *slot != value {
+            *slot = value;
+            self.outputs = None;
+        }
+        true
+    }
+}
+
+impl Model for Controller {
+    const MODEL_IDENTIFIER: &'static str = interface::MODEL_IDENTIFIER;
+    const GUID: &'static str = interface::GUID;
+    const VARIABLES: &'static [Variable] = interface::VARIABLES;
+    const LOG_CATEGORIES: &'static [&'static str] = interface::LOG_CATEGORIES;
+    const DEFAULT_TOLERANCE: f64 = interface::DEFAULT_TOLERANCE;
+
+    fn new() -> Self {
+        use crate::fmi2::Start;
+        let table = interface::VARIABLES;
+        let real = |name| match variables::start_of(table, name) {
+            Start::Real(x) => x,
+            other => panic!("start of '{name}' is {other:?}"),
+        };
+        let source = match variables::start_of(table, "reference") {
+            Start::Integer(2) => ReferenceSource::External,
+            _ => ReferenceSource::Profile,
+        };
+        let profile = match variables::start_of(table, "profile") {
+            Start::String(s) => s.to_string(),
+            other => panic!("start of 'profile' is {other:?}"),
+        };
+        let compensation = matches!(
+            variables::start_of(table, "sampled_data_compensation"),
+            Start::Boolean(true)
+        );
+        let t_s = real("T_s");
+        let external = Reference {
+            x: real("x_ref_in"),
+            v: real("v_ref_in"),
+            a: real("a_ref_in"),
+            theta: 0.0,
+        };
+        Controller {
+            parameters: Parameters {
+                mechanism: MechanismParameters::defaults(table),
+                gains: Gains {
+                    kp: real("Kp"),
+                    kd: real("Kd"),
+                    ki: real("Ki"),
+                },
+                limits: Limits {
+                    f_min: real("F_min"),
+                    f_max: real("F_max"),
+                },
+                source,
+                profile,
+                compensation,
+                t_s,
+            },
+            built: None,
+            inputs: Inputs {
+                x: real("x"),
+                v: real("v"),
+                external,
+            },
+            t: 0.0,
+            h_next: t_s,
+            state: LawState::default(),
+            external: ExternalReference::default(),
+            outputs: None,
+        }
+    }
+
+    fn set_real(&mut self, vr: ValueReference, value: f64) -> Result<(), ModelError> {
+        if self.set_input(vr, value) {
+            return Ok(());
+        }
+        let p = &mut self.parameters;
+        match vr {
+            vr::Kp => p.gains.kp = value,
+            vr::Kd => p.gains.kd = value,
+            vr::Ki => p.gains.ki = value,
+            vr::F_min => p.limits.f_min = value,
+            vr::F_max => p.limits.f_max = value,
+            vr::T_s if value <= 0.0 => return Err(ModelError("T_s must be > 0".into())),
+            vr::T_s => {
+                p.t_s = value;
+                self.h_next = value;
+            }
+            _ => {
+                p.mechanism
+                    .set_real(Self::name(vr), value)
+                    .unwrap_or_else(|| {
+                        Err(ModelError(format!("value reference {vr} is not settable")))
+                    })?;
+            }
+        }
+        self.parameters_changed();
+        Ok(())
+    }
+
+    fn get_real(&mut self, vr: ValueReference) -> Result<f64, ModelError> {
+        let p = &self.parameters;
+        let inputs = self.inputs;
+        let direct = match vr {
+            vr::x => Some(inputs.x),
+            vr::v => Some(inputs.v),
+            vr::x_ref_in => Some(inputs.external.x),
+            vr::v_ref_in => Some(inputs.external.v),
+            vr::a_ref_in => Some(inputs.external.a),
+            vr::Kp => Some(p.gains.kp),
+            vr::Kd => Some(p.gains.kd),
+            vr::Ki => Some(p.gains.ki),
+            vr::F_min => Some(p.limits.f_min),
+            vr::F_max => Some(p.limits.f_max),
+            vr::T_s => Some(p.t_s),
+            _ => p.mechanism.get_real(Self::name(vr)),
+        };
+        if let Some(value) = direct {
+            return Ok(value);
+        }
+        let o = self.outputs()?;
+        let c = &o.command;
+        Ok(match vr {
+            vr::F => c.f,
+            vr::x_ref => c.reference.x,
+            vr::v_ref => c.reference.v,
+            vr::a_ref => c.reference.a,
+            vr::theta_ref => c.reference.theta,
+            vr::theta => o.theta,
+            vr::e_x => c.e_x,
+            vr::e_theta => c.reference.theta - o.theta,
+            _ => {
+                return Err(ModelError(format!(
+                    "value reference {vr} is not a Real of this model"
+                )));
+            }
+        })
+    }
+
+    fn set_integer(&mut self, vr: ValueReference, value: i32) -> Result<(), ModelError> {
+        if vr == vr::reference {
+            self.parameters.source = match value {
+                1 => ReferenceSource::Profile,
+                2 => ReferenceSource::External,
+                _ => {
+                    return Err(ModelError(
+                        "reference must be 1 (profile) or 2 (external)".into(),
+                    ));
+                }
+            };
+        } else {
+            self.parameters
+                .mechanism
+                .set_integer(Self::name(vr), value)
+                .unwrap_or_else(|| {
+                    Err(ModelError(format!("value reference {vr} is not settable")))
+                })?;
+        }
+        self.parameters_changed();
+        Ok(())
+    }
+
+    fn get_integer(&mut self, vr: ValueReference) -> Result<i32, ModelError> {
+        if vr == vr::reference {
+            return Ok(self.parameters.source as i32);
+        }
+        self.parameters
+            .mechanism
+            .get_integer(Self::name(vr))
+            .ok_or_else(|| {
+                ModelError(format!(
+                    "value reference {vr} is not an Integer of this model"
+                ))
+            })
+    }
+
+    fn set_boolean(&mut self, vr: ValueReference, value: bool) -> Result<(), ModelError> {
+        if vr != vr::sampled_data_compensation {
+            return Err(ModelError(format!("value reference {vr} is not settable")));
+        }
+        self.parameters.compensation = value;
+        self.parameters_changed();
+        Ok(())
+    }
+
+    fn get_boolean(&mut self, vr: ValueReference) -> Result<bool, ModelError> {
+        if vr != vr::sampled_data_compensation {
+            return Err(ModelError(format!(
+                "value reference {vr} is not a Boolean of this model"
+            )));
+        }
+        Ok(self.parameters.compensation)
+    }
+
+    fn set_string(&mut self, vr: ValueReference, value: &str) -> Result<(), ModelError> {
+        if vr != vr::profile {
+            return Err(ModelError(format!("value reference {vr} is not settable")));
+        }
+        // Refuse a malformed profile at once (it keeps its previous text); whether its angles
+        // fit the crank is checked again when initialization ends.
+        Profile::parse(value, self.parameters.mechanism.theta0)
+            .map_err(|e| ModelError(e.to_string()))?;
+        self.parameters.profile = value.to_string();
+        self.parameters_changed();
+        Ok(())
+    }
+
+    fn get_string(&mut self, vr: ValueReference) -> Result<String, ModelError> {
+        if vr != vr::profile {
+            return Err(ModelError(format!(
+                "value reference {vr} is not a String of this model"
+            )));
+        }
+        Ok(self.parameters.profile.clone())
+    }
+
+    fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
+        self.t = experiment.start_time;
+        self.outputs = None;
+        Ok(())
+    }
+
+    fn exit_initialization(&mut self) -> Result<(), ModelError> {
+        self.built = Some(self.parameters.build()?);
+        self.outputs = None;
+        self.outputs().map(|_| ())
+    }
+
+    fn do_step(&mut self, t: f64, h: f64, _warnings: &mut Vec<String>) -> Result<(), StepError> {
+        let outputs = self.outputs().map_err(|e| StepError::Error(e.0))?;
+        let built = self
+            .built
+            .as_ref()
+            .ok_or_else(|| StepError::Error("not initialized".into()))?;
+        let mut state = self.state;
+        built
+            .law
+            .advance(&mut state, &outputs.command, h)
+            .map_err(|e| StepError::Error(e.to_string()))?;
+        self.state = state;
+        self.external = outputs.external;
+        self.t = t + h;
+        self.h_next = h;
+        self.outputs = None;
+        Ok(())
+    }
+}

@@ -1,0 +1,816 @@
+//! The C side of the FMI layer: pointer checks, conversions and the panic firewall. Every
+//! exported function (see [`export_fmi2!`](crate::export_fmi2)) is one call into a function here,
+//! generic over the model, which hands a safe [`Instance`] method slices and strings.
+
+use super::Model;
+use super::instance::{Instance, Status, StatusKind};
+use super::logger::{Level, Logger};
+use super::state::Call;
+use fmi::fmi2::binding::*;
+use std::ffi::{CStr, c_char};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+impl From<Status> for fmi2Status {
+    fn from(s: Status) -> fmi2Status {
+        match s {
+            Status::Ok => fmi2Status_fmi2OK,
+            Status::Warning => fmi2Status_fmi2Warning,
+            Status::Discard => fmi2Status_fmi2Discard,
+            Status::Error => fmi2Status_fmi2Error,
+            Status::Fatal => fmi2Status_fmi2Fatal,
+        }
+    }
+}
+
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic".to_string()
+    }
+}
+
+/// Runs `body` on the instance behind `c`, turning a NULL or foreign pointer into `fmi2Error`
+/// and a panic into `fmi2Fatal` (never unwinding into the master).
+///
+/// # Safety
+/// `c` must be NULL or a pointer returned by [`instantiate`] for the same model and not freed.
+unsafe fn with<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    body: impl FnOnce(&mut Instance<M>) -> Status,
+) -> fmi2Status {
+    let ptr = c as *mut Instance<M>;
+    // SAFETY: by the contract above the pointer is NULL or a live instance of this model.
+    let Some(instance) = (unsafe { ptr.as_mut() }) else {
+        return fmi2Status_fmi2Error;
+    };
+    if !instance.is_alive() {
+        return fmi2Status_fmi2Error;
+    }
+    match catch_unwind(AssertUnwindSafe(|| body(instance))) {
+        Ok(status) => status.into(),
+        Err(payload) => {
+            // SAFETY: the body's borrow ended with the unwind; the instance memory is intact.
+            if let Some(instance) = unsafe { ptr.as_mut() } {
+                instance.set_fatal(function, &panic_text(&*payload));
+            }
+            fmi2Status_fmi2Fatal
+        }
+    }
+}
+
+/// A slice from a C array; `None` if the pointer is NULL while `n > 0`.
+///
+/// # Safety
+/// A non-NULL `p` must point to `n` valid elements.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: non-NULL and, by the caller's contract, `n` elements long.
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// # Safety
+/// A non-NULL `p` must point to `n` writable elements.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: non-NULL and, by the caller's contract, `n` writable elements.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+/// # Safety
+/// A non-NULL `p` must be a NUL-terminated string.
+unsafe fn text<'a>(p: *const c_char) -> Option<&'a str> {
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: non-NULL and NUL-terminated by the caller's contract.
+    unsafe { CStr::from_ptr(p) }.to_str().ok()
+}
+
+fn null_argument<M: Model>(instance: &Instance<M>, function: &str, what: &str) -> Status {
+    instance.error(&format!("{function}: {what} is NULL"))
+}
+
+pub fn get_types_platform() -> *const c_char {
+    fmi2TypesPlatform.as_ptr().cast()
+}
+
+pub fn get_version() -> *const c_char {
+    fmi2Version.as_ptr().cast()
+}
+
+/// # Safety
+/// The pointers must be NULL or valid as the FMI standard describes for `fmi2Instantiate`.
+pub unsafe fn instantiate<M: Model>(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    _resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let made = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: the master passes NUL-terminated strings or NULL.
+        let name = unsafe { text(instance_name) };
+        // SAFETY: `functions` is NULL or valid for the duration of this call; it is copied.
+        let logger = unsafe {
+            Logger::new(
+                functions,
+                name.unwrap_or("?"),
+                M::LOG_CATEGORIES,
+                logging_on != 0,
+            )
+        };
+        let f = "fmi2Instantiate";
+        let Some(_) = name else {
+            logger.log(
+                Level::Error,
+                &format!("{f}: instanceName is NULL or not UTF-8"),
+            );
+            return std::ptr::null_mut();
+        };
+        if fmu_type != fmi2Type_fmi2CoSimulation {
+            logger.log(
+                Level::Error,
+                &format!(
+                    "{f}: fmuType {fmu_type} requested; {} is Co-Simulation only",
+                    M::MODEL_IDENTIFIER
+                ),
+            );
+            return std::ptr::null_mut();
+        }
+        // SAFETY: as above.
+        match unsafe { text(guid) } {
+            Some(g) if g == M::GUID => {}
+            other => {
+                logger.log(
+                    Level::Error,
+                    &format!(
+                        "{f}: GUID {other:?} does not match {}'s {}",
+                        M::MODEL_IDENTIFIER,
+                        M::GUID
+                    ),
+                );
+                return std::ptr::null_mut();
+            }
+        }
+        // The resource location (NULL, a file URI, %-encoded or not) is accepted as given:
+        // these models need no resource files.
+        Box::into_raw(Box::new(Instance::<M>::new(logger))) as fmi2Component
+    }));
+    made.unwrap_or(std::ptr::null_mut())
+}
+
+/// # Safety
+/// `c` must be NULL or a live instance of `M`; it is invalid afterwards.
+pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
+    let ptr = c as *mut Instance<M>;
+    // SAFETY: NULL or a live instance, by contract.
+    let Some(instance) = (unsafe { ptr.as_mut() }) else {
+        return;
+    };
+    if !instance.is_alive() {
+        return;
+    }
+    instance.retire();
+    // SAFETY: created by `Box::into_raw` in `instantiate`, freed exactly once (now retired).
+    let boxed = unsafe { Box::from_raw(ptr) };
+    let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SetDebugLogging`.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: fmi2Component,
+    logging_on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    let f = "fmi2SetDebugLogging";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let Some(ptrs) = slice(categories, n) else {
+                return null_argument(inst, f, "categories");
+            };
+            let mut names = Vec::with_capacity(n);
+            for &p in ptrs {
+                match text(p) {
+                    Some(s) => names.push(s),
+                    None => {
+                        return inst.error(&format!("{f}: a category name is NULL or not UTF-8"));
+                    }
+                }
+            }
+            inst.set_debug_logging(logging_on != 0, &names)
+        })
+    }
+}
+
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn setup_experiment<M: Model>(
+    c: fmi2Component,
+    tolerance_defined: fmi2Boolean,
+    tolerance: fmi2Real,
+    start_time: fmi2Real,
+    stop_time_defined: fmi2Boolean,
+    stop_time: fmi2Real,
+) -> fmi2Status {
+    let tol = (tolerance_defined != 0).then_some(tolerance);
+    let stop = (stop_time_defined != 0).then_some(stop_time);
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, "fmi2SetupExperiment", |i| {
+            i.setup_experiment(tol, start_time, stop)
+        })
+    }
+}
+
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn simple<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    call: fn(&mut Instance<M>) -> Status,
+) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe { with::<M>(c, function, call) }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2GetReal`.
+pub unsafe fn get_real<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    let f = "fmi2GetReal";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
+            (Some(vr), Some(value)) => inst.get_real(vr, value),
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SetReal`.
+pub unsafe fn set_real<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    let f = "fmi2SetReal";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
+            (Some(vr), Some(value)) => inst.set_real(vr, value),
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2GetInteger`.
+pub unsafe fn get_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    let f = "fmi2GetInteger";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
+            (Some(vr), Some(value)) => inst.get_integer(vr, value),
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SetInteger`.
+pub unsafe fn set_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    let f = "fmi2SetInteger";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
+            (Some(vr), Some(value)) => inst.set_integer(vr, value),
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2GetBoolean`.
+pub unsafe fn get_boolean<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    let f = "fmi2GetBoolean";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
+            (Some(vr), Some(value)) => {
+                let mut flags = vec![false; n];
+                let status = inst.get_boolean(vr, &mut flags);
+                for (out, b) in value.iter_mut().zip(flags) {
+                    *out = b as fmi2Boolean;
+                }
+                status
+            }
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SetBoolean`.
+pub unsafe fn set_boolean<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    let f = "fmi2SetBoolean";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
+            (Some(vr), Some(value)) => {
+                let flags: Vec<bool> = value.iter().map(|&b| b != 0).collect();
+                inst.set_boolean(vr, &flags)
+            }
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2GetString`.
+pub unsafe fn get_string<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    let f = "fmi2GetString";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
+            (Some(vr), Some(value)) => match inst.get_string(vr) {
+                Ok(ptrs) => {
+                    value.copy_from_slice(&ptrs);
+                    Status::Ok
+                }
+                Err(status) => status,
+            },
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SetString`.
+pub unsafe fn set_string<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    let f = "fmi2SetString";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
+            (Some(vr), Some(value)) => {
+                let mut texts = Vec::with_capacity(n);
+                for &p in value {
+                    match text(p) {
+                        Some(s) => texts.push(s),
+                        None => return inst.error(&format!("{f}: a value is NULL or not UTF-8")),
+                    }
+                }
+                inst.set_string(vr, &texts)
+            }
+            _ => null_argument(inst, f, "vr or value"),
+        })
+    }
+}
+
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn do_step<M: Model>(c: fmi2Component, t: fmi2Real, h: fmi2Real) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe { with::<M>(c, "fmi2DoStep", |i| i.do_step(t, h)) }
+}
+
+/// An optional function this FMU does not provide: `fmi2Error` and a log line.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn unsupported<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    call: Call,
+) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe { with::<M>(c, function, |i| i.unsupported(function, call)) }
+}
+
+fn status_kind(s: fmi2StatusKind) -> Option<StatusKind> {
+    [
+        (fmi2StatusKind_fmi2DoStepStatus, StatusKind::DoStepStatus),
+        (fmi2StatusKind_fmi2PendingStatus, StatusKind::PendingStatus),
+        (
+            fmi2StatusKind_fmi2LastSuccessfulTime,
+            StatusKind::LastSuccessfulTime,
+        ),
+        (fmi2StatusKind_fmi2Terminated, StatusKind::Terminated),
+    ]
+    .into_iter()
+    .find_map(|(code, kind)| (code == s).then_some(kind))
+}
+
+/// `fmi2GetRealStatus` and `fmi2GetBooleanStatus` (the kinds that have an answer) and the other
+/// status functions (which have none).
+///
+/// # Safety
+/// `c` as for every function; `value` NULL or writable.
+pub unsafe fn get_real_status<M: Model>(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    let f = "fmi2GetRealStatus";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let Some(kind) = status_kind(s) else {
+                return inst.error(&format!("{f}: unknown fmi2StatusKind {s}"));
+            };
+            let Some(out) = value.as_mut() else {
+                return null_argument(inst, f, "value");
+            };
+            match inst.real_status(kind) {
+                Ok(x) => {
+                    *out = x;
+                    Status::Ok
+                }
+                Err(status) => status,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `c` as for every function; `value` NULL or writable.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    let f = "fmi2GetBooleanStatus";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let Some(kind) = status_kind(s) else {
+                return inst.error(&format!("{f}: unknown fmi2StatusKind {s}"));
+            };
+            let Some(out) = value.as_mut() else {
+                return null_argument(inst, f, "value");
+            };
+            match inst.boolean_status(kind) {
+                Ok(b) => {
+                    *out = b as fmi2Boolean;
+                    Status::Ok
+                }
+                Err(status) => status,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn no_status<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    s: fmi2StatusKind,
+) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, function, |inst| match status_kind(s) {
+            Some(kind) => inst.no_status(function, kind),
+            None => inst.error(&format!("{function}: unknown fmi2StatusKind {s}")),
+        })
+    }
+}
+
+/// Emits the complete set of FMI 2.0 common and Co-Simulation entry points for a model type,
+/// each checked against the `fmi` crate's binding type at compile time.
+#[macro_export]
+macro_rules! export_fmi2 {
+    (@simple $name:ident, $ty:ident, $method:ident) => {
+        /// # Safety
+        /// FMI 2.0 contract.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name(c: fmi2Component) -> fmi2Status {
+            unsafe { abi::simple::<M>(c, stringify!($name), |i| i.$method()) }
+        }
+        const _: $ty = Some($name);
+    };
+    (@values $name:ident, $ty:ident, $func:ident, $vt:ty) => {
+        /// # Safety
+        /// FMI 2.0 contract.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name(
+            c: fmi2Component,
+            vr: *const fmi2ValueReference,
+            n: usize,
+            value: $vt,
+        ) -> fmi2Status {
+            unsafe { abi::$func::<M>(c, vr, n, value) }
+        }
+        const _: $ty = Some($name);
+    };
+    ($model:ty) => {
+        #[allow(non_snake_case)]
+        mod fmi2_entry_points {
+            use super::*;
+            use $crate::fmi2::abi;
+            use $crate::fmi2::state::Call;
+            use $crate::fmi::fmi2::binding::*;
+            use std::ffi::c_char;
+            type M = $model;
+
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetTypesPlatform() -> *const c_char {
+                abi::get_types_platform()
+            }
+            const _: fmi2GetTypesPlatformTYPE = Some(fmi2GetTypesPlatform);
+
+            #[unsafe(no_mangle)]
+            pub extern "C" fn fmi2GetVersion() -> *const c_char {
+                abi::get_version()
+            }
+            const _: fmi2GetVersionTYPE = Some(fmi2GetVersion);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2Instantiate(
+                name: fmi2String,
+                kind: fmi2Type,
+                guid: fmi2String,
+                resources: fmi2String,
+                functions: *const fmi2CallbackFunctions,
+                visible: fmi2Boolean,
+                logging_on: fmi2Boolean,
+            ) -> fmi2Component {
+                unsafe { abi::instantiate::<M>(name, kind, guid, resources, functions, visible, logging_on) }
+            }
+            const _: fmi2InstantiateTYPE = Some(fmi2Instantiate);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+                unsafe { abi::free_instance::<M>(c) }
+            }
+            const _: fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetDebugLogging(
+                c: fmi2Component,
+                on: fmi2Boolean,
+                n: usize,
+                categories: *const fmi2String,
+            ) -> fmi2Status {
+                unsafe { abi::set_debug_logging::<M>(c, on, n, categories) }
+            }
+            const _: fmi2SetDebugLoggingTYPE = Some(fmi2SetDebugLogging);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetupExperiment(
+                c: fmi2Component,
+                tolerance_defined: fmi2Boolean,
+                tolerance: fmi2Real,
+                start: fmi2Real,
+                stop_defined: fmi2Boolean,
+                stop: fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::setup_experiment::<M>(c, tolerance_defined, tolerance, start, stop_defined, stop) }
+            }
+            const _: fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
+
+            $crate::export_fmi2!(@simple fmi2EnterInitializationMode, fmi2EnterInitializationModeTYPE, enter_initialization_mode);
+            $crate::export_fmi2!(@simple fmi2ExitInitializationMode, fmi2ExitInitializationModeTYPE, exit_initialization_mode);
+            $crate::export_fmi2!(@simple fmi2Terminate, fmi2TerminateTYPE, terminate);
+            $crate::export_fmi2!(@simple fmi2Reset, fmi2ResetTYPE, reset);
+
+            $crate::export_fmi2!(@values fmi2GetReal, fmi2GetRealTYPE, get_real, *mut fmi2Real);
+            $crate::export_fmi2!(@values fmi2SetReal, fmi2SetRealTYPE, set_real, *const fmi2Real);
+            $crate::export_fmi2!(@values fmi2GetInteger, fmi2GetIntegerTYPE, get_integer, *mut fmi2Integer);
+            $crate::export_fmi2!(@values fmi2SetInteger, fmi2SetIntegerTYPE, set_integer, *const fmi2Integer);
+            $crate::export_fmi2!(@values fmi2GetBoolean, fmi2GetBooleanTYPE, get_boolean, *mut fmi2Boolean);
+            $crate::export_fmi2!(@values fmi2SetBoolean, fmi2SetBooleanTYPE, set_boolean, *const fmi2Boolean);
+            $crate::export_fmi2!(@values fmi2GetString, fmi2GetStringTYPE, get_string, *mut fmi2String);
+            $crate::export_fmi2!(@values fmi2SetString, fmi2SetStringTYPE, set_string, *const fmi2String);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, _s: *mut fmi2FMUstate) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2GetFMUstate", Call::FmuState) }
+            }
+            const _: fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _s: fmi2FMUstate) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2SetFMUstate", Call::FmuState) }
+            }
+            const _: fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, _s: *mut fmi2FMUstate) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2FreeFMUstate", Call::FmuState) }
+            }
+            const _: fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: fmi2Component,
+                _s: fmi2FMUstate,
+                _size: *mut usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2SerializedFMUstateSize", Call::FmuState) }
+            }
+            const _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: fmi2Component,
+                _s: fmi2FMUstate,
+                _bytes: *mut fmi2Byte,
+                _size: usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2SerializeFMUstate", Call::FmuState) }
+            }
+            const _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: fmi2Component,
+                _bytes: *const fmi2Byte,
+                _size: usize,
+                _s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2DeSerializeFMUstate", Call::FmuState) }
+            }
+            const _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+                c: fmi2Component,
+                _unknowns: *const fmi2ValueReference,
+                _n_unknowns: usize,
+                _knowns: *const fmi2ValueReference,
+                _n_knowns: usize,
+                _dv_known: *const fmi2Real,
+                _dv_unknown: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2GetDirectionalDerivative", Call::GetDirectionalDerivative) }
+            }
+            const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _order: *const fmi2Integer,
+                _value: *const fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2SetRealInputDerivatives", Call::SetRealInputDerivatives) }
+            }
+            const _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _order: *const fmi2Integer,
+                _value: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2GetRealOutputDerivatives", Call::GetRealOutputDerivatives) }
+            }
+            const _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2DoStep(
+                c: fmi2Component,
+                t: fmi2Real,
+                h: fmi2Real,
+                _no_set_prior: fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { abi::do_step::<M>(c, t, h) }
+            }
+            const _: fmi2DoStepTYPE = Some(fmi2DoStep);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::unsupported::<M>(c, "fmi2CancelStep", Call::CancelStep) }
+            }
+            const _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: fmi2StatusKind, _v: *mut fmi2Status) -> fmi2Status {
+                unsafe { abi::no_status::<M>(c, "fmi2GetStatus", s) }
+            }
+            const _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, v: *mut fmi2Real) -> fmi2Status {
+                unsafe { abi::get_real_status::<M>(c, s, v) }
+            }
+            const _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(c: fmi2Component, s: fmi2StatusKind, _v: *mut fmi2Integer) -> fmi2Status {
+                unsafe { abi::no_status::<M>(c, "fmi2GetIntegerStatus", s) }
+            }
+            const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status {
+                unsafe { abi::get_boolean_status::<M>(c, s, v) }
+            }
+            const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetStringStatus(c: fmi2Component, s: fmi2StatusKind, _v: *mut fmi2String) -> fmi2Status {
+                unsafe { abi::no_status::<M>(c, "fmi2GetStringStatus", s) }
+            }
+            const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+        }
+    };
+}

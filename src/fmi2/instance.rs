@@ -1,0 +1,466 @@
+//! One FMU instance: the model, its life-cycle state, its clock and its logger. Every FMI
+//! function is a method here, in safe Rust, that checks the call against the state machine,
+//! forwards to the model and turns its `Result` into a status and a log line.
+
+use super::logger::{Level, Logger};
+use super::state::{Call, State};
+use super::variables::{self, SetPhase, ValueReference, Variable};
+use super::{Experiment, Model, StepError};
+
+/// `fmi2Status`, as the layer returns it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Status {
+    Ok,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+}
+
+/// What `fmi2GetXxxStatus` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StatusKind {
+    DoStepStatus,
+    PendingStatus,
+    LastSuccessfulTime,
+    Terminated,
+}
+
+/// Marks a live instance, to catch pointers that are not ours (freed, or another FMU's).
+const ALIVE: u64 = 0x464d_4932_616c_6976;
+
+/// How far `currentCommunicationPoint` may be from the instance's own time, relative to the
+/// larger of that time and the step (masters send points like 0.30000000000000004).
+const TIME_TOLERANCE: f64 = 1e-9;
+
+pub struct Instance<M: Model> {
+    alive: u64,
+    pub logger: Logger,
+    state: State,
+    model: M,
+    /// Time [s] of the last communication point, as the master counts it.
+    time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    /// Keeps the texts handed out by `fmi2GetString` alive until the next call.
+    strings: Vec<std::ffi::CString>,
+    warnings: Vec<String>,
+}
+
+impl<M: Model> Instance<M> {
+    pub fn new(logger: Logger) -> Self {
+        Instance {
+            alive: ALIVE,
+            logger,
+            state: State::Instantiated,
+            model: M::new(),
+            time: 0.0,
+            stop_time: None,
+            tolerance: None,
+            strings: Vec::new(),
+            warnings: Vec::new(),
+        }
+    }
+
+    /// Whether this looks like a live instance of this model.
+    pub fn is_alive(&self) -> bool {
+        self.alive == ALIVE
+    }
+
+    /// Called before the memory is released.
+    pub fn retire(&mut self) {
+        self.alive = 0;
+    }
+
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// After a caught panic nothing but `fmi2FreeInstance` is allowed.
+    pub fn set_fatal(&mut self, function: &str, why: &str) {
+        self.state = State::Fatal;
+        self.logger.log(
+            Level::Fatal,
+            &format!("{function}: internal failure: {why}"),
+        );
+    }
+
+    /// Logs and returns `fmi2Error`.
+    pub fn error(&self, message: &str) -> Status {
+        self.logger.log(Level::Error, message);
+        Status::Error
+    }
+
+    fn refuse(&self, message: String) -> Status {
+        self.error(&message)
+    }
+
+    fn check(&self, call: Call, function: &str) -> Result<(), Status> {
+        self.logger.log(Level::Ok, function);
+        if call.allowed_in(self.state) {
+            Ok(())
+        } else {
+            Err(self.refuse(format!("{function}: not allowed in state {}", self.state)))
+        }
+    }
+
+    /// Answers for optional capabilities this FMU does not have.
+    pub fn unsupported(&self, function: &str, call: Call) -> Status {
+        if let Err(s) = self.check(call, function) {
+            return s;
+        }
+        self.refuse(format!(
+            "{function}: not supported by {}",
+            M::MODEL_IDENTIFIER
+        ))
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Status {
+        let f = "fmi2SetDebugLogging";
+        if let Err(s) = self.check(Call::SetDebugLogging, f) {
+            return s;
+        }
+        if categories.is_empty() {
+            self.logger.set_all(on);
+            return Status::Ok;
+        }
+        if let Some(bad) = categories.iter().find(|c| !M::LOG_CATEGORIES.contains(c)) {
+            return self.refuse(format!(
+                "{f}: unknown log category '{bad}' (declared: {})",
+                M::LOG_CATEGORIES.join(", ")
+            ));
+        }
+        for c in categories {
+            self.logger.set_category(c, on);
+        }
+        Status::Ok
+    }
+
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Status {
+        let f = "fmi2SetupExperiment";
+        if let Err(s) = self.check(Call::SetupExperiment, f) {
+            return s;
+        }
+        if let Some(tol) = tolerance
+            && !(tol.is_finite() && tol > 0.0 && tol < 1.0)
+        {
+            return self.refuse(format!("{f}: tolerance = {tol} must be in (0, 1)"));
+        }
+        if !start_time.is_finite() {
+            return self.refuse(format!("{f}: startTime = {start_time} is not finite"));
+        }
+        if let Some(stop) = stop_time
+            && !(stop.is_finite() && stop >= start_time)
+        {
+            return self.refuse(format!(
+                "{f}: stopTime = {stop} is before startTime = {start_time}"
+            ));
+        }
+        self.tolerance = tolerance;
+        self.time = start_time;
+        self.stop_time = stop_time;
+        Status::Ok
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> Status {
+        let f = "fmi2EnterInitializationMode";
+        if let Err(s) = self.check(Call::EnterInitializationMode, f) {
+            return s;
+        }
+        let experiment = Experiment {
+            tolerance: self.tolerance.unwrap_or(M::DEFAULT_TOLERANCE),
+            start_time: self.time,
+        };
+        match self.model.enter_initialization(experiment) {
+            Ok(()) => {
+                self.state = State::InitializationMode;
+                Status::Ok
+            }
+            Err(e) => self.refuse(format!("{f}: {e}")),
+        }
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Status {
+        let f = "fmi2ExitInitializationMode";
+        if let Err(s) = self.check(Call::ExitInitializationMode, f) {
+            return s;
+        }
+        match self.model.exit_initialization() {
+            Ok(()) => {
+                self.state = State::StepComplete;
+                Status::Ok
+            }
+            // The instance stays in initialization mode so the master can correct the values.
+            Err(e) => self.refuse(format!("{f}: {e}")),
+        }
+    }
+
+    pub fn terminate(&mut self) -> Status {
+        if let Err(s) = self.check(Call::Terminate, "fmi2Terminate") {
+            return s;
+        }
+        self.state = State::Terminated;
+        Status::Ok
+    }
+
+    /// Back to the exact state after `fmi2Instantiate` (the logging set-up is kept).
+    pub fn reset(&mut self) -> Status {
+        if let Err(s) = self.check(Call::Reset, "fmi2Reset") {
+            return s;
+        }
+        self.model = M::new();
+        self.state = State::Instantiated;
+        self.time = 0.0;
+        self.stop_time = None;
+        self.tolerance = None;
+        self.strings.clear();
+        Status::Ok
+    }
+
+    fn lookup(
+        &self,
+        function: &str,
+        vr: ValueReference,
+        family: &str,
+    ) -> Result<&'static Variable, Status> {
+        match variables::find(M::VARIABLES, vr) {
+            Some(v) if v.kind.family() == family => Ok(v),
+            Some(v) => Err(self.refuse(format!(
+                "{function}: value reference {vr} is '{}', a {} variable",
+                v.name,
+                v.kind.family()
+            ))),
+            None => Err(self.refuse(format!("{function}: unknown value reference {vr}"))),
+        }
+    }
+
+    fn set_phase(&self) -> SetPhase {
+        match self.state {
+            State::StepComplete => SetPhase::Stepping,
+            _ => SetPhase::BeforeInitialized,
+        }
+    }
+
+    /// The common path of every `fmi2SetXxx`: values are applied in order; the first refused
+    /// one stops the call with `fmi2Error` and keeps its previous value.
+    fn set_each<T: Copy + std::fmt::Debug>(
+        &mut self,
+        function: &str,
+        family: &str,
+        vrs: &[ValueReference],
+        values: &[T],
+        valid: impl Fn(&T) -> bool,
+        apply: impl Fn(&mut M, ValueReference, T) -> Result<(), super::ModelError>,
+    ) -> Status {
+        if let Err(s) = self.check(Call::Set, function) {
+            return s;
+        }
+        let phase = self.set_phase();
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let var = match self.lookup(function, vr, family) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if let Some(why) = var.refuse_set(phase) {
+                return self.refuse(format!("{function}: cannot set '{}' now: {why}", var.name));
+            }
+            if !valid(&value) {
+                return self.refuse(format!(
+                    "{function}: '{}' = {value:?} refused: not a finite number; it keeps its value",
+                    var.name
+                ));
+            }
+            if let Err(e) = apply(&mut self.model, vr, value) {
+                return self.refuse(format!(
+                    "{function}: '{}' = {value:?} refused: {e}",
+                    var.name
+                ));
+            }
+        }
+        Status::Ok
+    }
+
+    fn get_each<T: Copy>(
+        &mut self,
+        function: &str,
+        family: &str,
+        vrs: &[ValueReference],
+        values: &mut [T],
+        read: impl Fn(&mut M, ValueReference) -> Result<T, super::ModelError>,
+    ) -> Status {
+        if let Err(s) = self.check(Call::Get, function) {
+            return s;
+        }
+        for (&vr, value) in vrs.iter().zip(values.iter_mut()) {
+            let var = match self.lookup(function, vr, family) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            match read(&mut self.model, vr) {
+                Ok(x) => *value = x,
+                Err(e) => return self.refuse(format!("{function}: '{}': {e}", var.name)),
+            }
+        }
+        Status::Ok
+    }
+
+    pub fn set_real(&mut self, vrs: &[ValueReference], values: &[f64]) -> Status {
+        self.set_each(
+            "fmi2SetReal",
+            "Real",
+            vrs,
+            values,
+            |x| x.is_finite(),
+            M::set_real,
+        )
+    }
+    pub fn get_real(&mut self, vrs: &[ValueReference], values: &mut [f64]) -> Status {
+        self.get_each("fmi2GetReal", "Real", vrs, values, M::get_real)
+    }
+    pub fn set_integer(&mut self, vrs: &[ValueReference], values: &[i32]) -> Status {
+        self.set_each(
+            "fmi2SetInteger",
+            "Integer",
+            vrs,
+            values,
+            |_| true,
+            M::set_integer,
+        )
+    }
+    pub fn get_integer(&mut self, vrs: &[ValueReference], values: &mut [i32]) -> Status {
+        self.get_each("fmi2GetInteger", "Integer", vrs, values, M::get_integer)
+    }
+    pub fn set_boolean(&mut self, vrs: &[ValueReference], values: &[bool]) -> Status {
+        self.set_each(
+            "fmi2SetBoolean",
+            "Boolean",
+            vrs,
+            values,
+            |_| true,
+            M::set_boolean,
+        )
+    }
+    pub fn get_boolean(&mut self, vrs: &[ValueReference], values: &mut [bool]) -> Status {
+        self.get_each("fmi2GetBoolean", "Boolean", vrs, values, M::get_boolean)
+    }
+    pub fn set_string(&mut self, vrs: &[ValueReference], values: &[&str]) -> Status {
+        self.set_each(
+            "fmi2SetString",
+            "String",
+            vrs,
+            values,
+            |_| true,
+            |m, vr, s| m.set_string(vr, s),
+        )
+    }
+
+    /// Reads Strings; the returned pointers stay valid until the next `fmi2GetString`.
+    pub fn get_string(
+        &mut self,
+        vrs: &[ValueReference],
+    ) -> Result<Vec<*const std::ffi::c_char>, Status> {
+        let f = "fmi2GetString";
+        self.check(Call::Get, f)?;
+        let mut texts = Vec::with_capacity(vrs.len());
+        for &vr in vrs {
+            let var = self.lookup(f, vr, "String")?;
+            match self.model.get_string(vr) {
+                Ok(s) => {
+                    texts.push(std::ffi::CString::new(s.replace('\0', "")).unwrap_or_default())
+                }
+                Err(e) => return Err(self.refuse(format!("{f}: '{}': {e}", var.name))),
+            }
+        }
+        self.strings = texts;
+        Ok(self.strings.iter().map(|s| s.as_ptr()).collect())
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> Status {
+        let f = "fmi2DoStep";
+        if let Err(s) = self.check(Call::DoStep, f) {
+            return s;
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return self.refuse(format!(
+                "{f}: communicationStepSize = {h} must be positive and finite"
+            ));
+        }
+        let slack = TIME_TOLERANCE * self.time.abs().max(h);
+        if !t.is_finite() || (t - self.time).abs() > slack {
+            return self.refuse(format!(
+                "{f}: currentCommunicationPoint = {t:e} s, but the FMU is at t = {:e} s",
+                self.time
+            ));
+        }
+        if let Some(stop) = self.stop_time
+            && t + h > stop + TIME_TOLERANCE * stop.abs().max(h)
+        {
+            return self.refuse(format!(
+                "{f}: a step to {:e} s passes stopTime = {stop:e} s",
+                t + h
+            ));
+        }
+        self.warnings.clear();
+        let result = self.model.do_step(t, h, &mut self.warnings);
+        let mut status = Status::Ok;
+        for w in &self.warnings {
+            self.logger.log(Level::Warning, &format!("{f}: {w}"));
+            status = Status::Warning;
+        }
+        match result {
+            Ok(()) => {
+                // Take the master's clock: it counts its own steps, so no drift builds up here.
+                self.time = t + h;
+                status
+            }
+            Err(StepError::Discard { reached, message }) => {
+                self.time = reached;
+                self.state = State::StepFailed;
+                self.logger.log(
+                    Level::Discard,
+                    &format!("{f}: step from {t:e} s discarded at {reached:e} s: {message}"),
+                );
+                Status::Discard
+            }
+            Err(StepError::Error(message)) => {
+                self.state = State::Error;
+                self.refuse(format!("{f}: step from {t:e} s failed: {message}"))
+            }
+        }
+    }
+
+    pub fn real_status(&self, kind: StatusKind) -> Result<f64, Status> {
+        let f = "fmi2GetRealStatus";
+        self.check(Call::GetStatus, f)?;
+        match kind {
+            StatusKind::LastSuccessfulTime => Ok(self.time),
+            other => Err(self.refuse(format!("{f}: {other:?} is not a Real status"))),
+        }
+    }
+
+    pub fn boolean_status(&self, kind: StatusKind) -> Result<bool, Status> {
+        let f = "fmi2GetBooleanStatus";
+        self.check(Call::GetStatus, f)?;
+        match kind {
+            // The slave never asks the master to end the simulation.
+            StatusKind::Terminated => Ok(false),
+            other => Err(self.refuse(format!("{f}: {other:?} is not a Boolean status"))),
+        }
+    }
+
+    /// `fmi2GetStatus`, `fmi2GetIntegerStatus`, `fmi2GetStringStatus`: nothing to report for a
+    /// synchronous slave (there is never a pending step).
+    pub fn no_status(&self, function: &str, kind: StatusKind) -> Status {
+        if let Err(s) = self.check(Call::GetStatus, function) {
+            return s;
+        }
+        self.refuse(format!(
+            "{function}: {kind:?} is not available: this slave steps synchronously and never returns fmi2Pending"
+        ))
+    }
+}

@@ -1,0 +1,418 @@
+//! Exact inextensible elastica of a fixed-free cantilever under a vertical tip load
+//! (physics.md §1): the direct solution from the elliptic integrals, and a fast evaluator of
+//! its inverse p(u), dp/du and w(u) for use inside the ODE right-hand side.
+//!
+//! All quantities are dimensionless: p = P L²/(E I) [1], u = δy/L [1], w = δx/L [1]; the tip
+//! angle φ0 is in radians. p and u are odd in each other, w is even, φ0 is odd.
+//!
+//! The fast evaluator is a piecewise Chebyshev table generated at build time
+//! (`build_support/elastica_table.rs`) from the same exact solver; its relative error against
+//! the direct solution is below 1e-9 on |u| ≤ [`U_MAX`] (checked by the tests).
+
+mod exact;
+
+pub use exact::{Elastica, P_MAX, U_MAX_DIRECT};
+
+use super::PhysicsError;
+
+include!(concat!(env!("OUT_DIR"), "/elastica_table.rs"));
+
+/// 2^(o+1) for octave o of v = 1 − u (octave o holds v ∈ [2^-(o+1), 2^-o)).
+const OCTAVE_SCALE: [f64; TABLE_OCTAVES] = {
+    let mut s = [0.0; TABLE_OCTAVES];
+    let mut o = 0;
+    let mut x = 2.0;
+    while o < TABLE_OCTAVES {
+        s[o] = x;
+        x *= 2.0;
+        o += 1;
+    }
+    s
+};
+
+/// Direct (exact, slow: about a microsecond) shape under the normalized tip load `p`,
+/// |p| ≤ [`P_MAX`]. Negative p gives the mirrored shape.
+pub fn solve_load(p: f64) -> Result<Elastica, PhysicsError> {
+    if !p.is_finite() {
+        return Err(PhysicsError::Invalid {
+            what: "p",
+            value: p,
+        });
+    }
+    if p.abs() > P_MAX {
+        return Err(PhysicsError::OutOfRange {
+            what: "p",
+            value: p,
+            limit: P_MAX,
+        });
+    }
+    let e = exact::from_load(p.abs()).ok_or(PhysicsError::Invalid {
+        what: "p",
+        value: p,
+    })?;
+    Ok(mirror(e, p.is_sign_negative()))
+}
+
+/// Direct (exact, slow) shape at the normalized tip deflection `u`, |u| ≤ [`U_MAX_DIRECT`]:
+/// the inverse p(u) by bracketed root finding on the monotone u(φ0).
+pub fn solve_deflection(u: f64) -> Result<Elastica, PhysicsError> {
+    if !u.is_finite() {
+        return Err(PhysicsError::Invalid {
+            what: "u",
+            value: u,
+        });
+    }
+    if u.abs() > U_MAX_DIRECT {
+        return Err(PhysicsError::OutOfRange {
+            what: "u",
+            value: u,
+            limit: U_MAX_DIRECT,
+        });
+    }
+    let e = exact::from_deflection(u.abs()).ok_or(PhysicsError::Invalid {
+        what: "u",
+        value: u,
+    })?;
+    Ok(mirror(e, u.is_sign_negative()))
+}
+
+/// Odd symmetry: the shape under −P is the mirror image of the one under P.
+fn mirror(e: Elastica, negative: bool) -> Elastica {
+    if negative {
+        Elastica {
+            p: -e.p,
+            u: -e.u,
+            w: e.w,
+            phi0: -e.phi0,
+        }
+    } else {
+        e
+    }
+}
+
+/// Sum of the Chebyshev series `c` (full-weight c₀) at t ∈ [−1, 1] (Clenshaw).
+#[inline(always)]
+fn clenshaw<const N: usize>(c: &[f64; N], t: f64) -> f64 {
+    let t2 = t + t;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &ck in c[1..].iter().rev() {
+        let b0 = ck + t2 * b1 - b2;
+        b2 = b1;
+        b1 = b0;
+    }
+    c[0] + t * b1 - b2
+}
+
+/// Table row, local variable t ∈ [−1, 1] and dt/du for 0 ≤ a ≤ U_MAX.
+/// The octave of v = 1 − a is read from v's binary exponent; t grows with v (falls with u).
+#[inline(always)]
+fn locate(a: f64) -> (usize, f64, f64) {
+    let v = 1.0 - a; // in [0.05, 1]
+    let exponent = ((v.to_bits() >> 52) & 0x7ff) as i64 - 1023; // floor(log2 v) ∈ [−5, 0]
+    let o = ((-1 - exponent).max(0) as usize).min(TABLE_OCTAVES - 1);
+    let scale = OCTAVE_SCALE[o];
+    // fraction of the octave in [0, 1] (exact: scaling by a power of two, then Sterbenz)
+    let x = (v * scale - 1.0) * TABLE_PER_OCTAVE as f64;
+    let j = (x as usize).min(TABLE_PER_OCTAVE - 1);
+    let t = 2.0 * (x - j as f64) - 1.0;
+    (
+        o * TABLE_PER_OCTAVE + j,
+        t,
+        -2.0 * TABLE_PER_OCTAVE as f64 * scale,
+    )
+}
+
+/// Checks |u| ≤ U_MAX and finiteness.
+#[inline(always)]
+fn check_u(u: f64) -> Result<f64, PhysicsError> {
+    let a = u.abs();
+    if a <= U_MAX {
+        Ok(a)
+    } else if !u.is_finite() {
+        Err(PhysicsError::Invalid {
+            what: "u",
+            value: u,
+        })
+    } else {
+        Err(PhysicsError::OutOfRange {
+            what: "u",
+            value: u,
+            limit: U_MAX,
+        })
+    }
+}
+
+/// Fast normalized load p(u) [1] of the exact elastica at normalized deflection u [1],
+/// |u| ≤ [`U_MAX`] (odd in u).
+#[inline]
+pub fn p_of_u(u: f64) -> Result<f64, PhysicsError> {
+    let a = check_u(u)?;
+    let (i, t, _) = locate(a);
+    let g = clenshaw(&G_CHEB[i], t);
+    let q = 1.0 - a;
+    Ok((g * a / (q * q)).copysign(u))
+}
+
+/// Fast p(u) [1] and its slope dp/du [1] (odd and even in u respectively), |u| ≤ [`U_MAX`].
+#[inline]
+pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
+    let a = check_u(u)?;
+    let (i, t, dt_du) = locate(a);
+    let g = clenshaw(&G_CHEB[i], t);
+    let dg = clenshaw(&DG_CHEB[i], t) * dt_du; // dg/du
+    let q = 1.0 - a;
+    let q2 = q * q;
+    let p = g * a / q2; // same rounding as p_of_u
+    // p = g u / (1 − u)²  ⇒  dp/du = [g' u (1 − u) + g (1 + u)] / (1 − u)³
+    let dp = (dg * a * q + g * (1.0 + a)) / (q2 * q);
+    Ok((p.copysign(u), dp))
+}
+
+/// Fast p(u) [1] (odd) and w(u) [1] (even) together, |u| ≤ [`U_MAX`].
+#[inline]
+pub fn p_and_w(u: f64) -> Result<(f64, f64), PhysicsError> {
+    let a = check_u(u)?;
+    let (i, t, _) = locate(a);
+    let g = clenshaw(&G_CHEB[i], t);
+    let q = 1.0 - a;
+    let w = clenshaw(&H_CHEB[i], t) * a * a;
+    Ok(((g * a / (q * q)).copysign(u), w))
+}
+
+/// Fast normalized axial shortening w(u) [1] (even in u), |u| ≤ [`U_MAX`].
+#[inline]
+pub fn w_of_u(u: f64) -> Result<f64, PhysicsError> {
+    let a = check_u(u)?;
+    let (i, t, _) = locate(a);
+    Ok(clenshaw(&H_CHEB[i], t) * a * a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rel(a: f64, b: f64) -> f64 {
+        ((a - b) / b).abs()
+    }
+
+    /// Checks `x` against a table entry given as text, to the digits given (half a unit in
+    /// the last place, plus 1e-8 relative as asked).
+    fn agrees(x: f64, given: &str) -> bool {
+        let v: f64 = given.parse().unwrap();
+        let decimals = given.split('.').nth(1).map_or(0, str::len) as i32;
+        let half_ulp = 0.5 * 10f64.powi(-decimals);
+        (x - v).abs() <= half_ulp.max(1e-8 * v.abs()) * (1.0 + 1e-9)
+    }
+
+    /// physics.md §1 table: p, u, w, φ0 [deg]. In its first row the trailing zeros of
+    /// u = 0.0033333000 and w = 0.0000066700 are padding (5 and 3 significant digits: the
+    /// series gives u = 0.00333329524, w = 0.00000666654), so they are compared to those digits.
+    const TABLE1: [(&str, &str, &str, &str); 10] = [
+        ("0.01", "0.0033333", "0.00000667", "0.2865"),
+        ("0.1", "0.0332953", "0.0006654", "2.8622"),
+        ("0.3", "0.0989907513", "0.0058993801", "8.524680"),
+        ("0.5", "0.16214358", "0.01591896", "14.0107"),
+        ("1", "0.3017207738", "0.0564332363", "26.433520"),
+        ("2", "0.4934574804", "0.1606417208", "44.790966"),
+        ("3", "0.6032534411", "0.2544201846", "56.494610"),
+        ("5", "0.71379152", "0.38762836", "69.6355"),
+        ("10", "0.8106090249", "0.5549955978", "81.949325"),
+        ("50", "0.9171554473", "0.8000003960", "89.838745"),
+    ];
+
+    #[test]
+    fn direct_solution_matches_table() {
+        for (p, u, w, phi) in TABLE1 {
+            let e = solve_load(p.parse().unwrap()).unwrap();
+            assert!(agrees(e.u, u), "p={p}: u={} vs {u}", e.u);
+            assert!(agrees(e.w, w), "p={p}: w={} vs {w}", e.w);
+            assert!(
+                agrees(e.phi0.to_degrees(), phi),
+                "p={p}: phi0={} vs {phi}",
+                e.phi0.to_degrees()
+            );
+        }
+    }
+
+    #[test]
+    fn inverse_matches_table() {
+        for (p, u, _, _) in TABLE1 {
+            let pv: f64 = p.parse().unwrap();
+            let e = solve_load(pv).unwrap();
+            let back = solve_deflection(e.u).unwrap();
+            assert!(rel(back.p, pv) < 1e-13, "p={p}: {}", back.p);
+            assert!(rel(back.w, e.w) < 1e-12, "p={p}");
+            let _ = u;
+        }
+        // physics.md §2: p exact at given u
+        for (u, p) in [
+            (0.001, "0.0030000"),
+            (0.07, "0.211064"),
+            (0.18, "0.558702"),
+            (0.30, "0.993098"),
+            (0.356, "1.231451"),
+            (0.50, "2.046504"),
+            (0.70, "4.642659"),
+            (0.80, "9.075038"),
+        ] {
+            let e = solve_deflection(u).unwrap();
+            assert!(agrees(e.p, p), "u={u}: p={} vs {p}", e.p);
+            assert!(rel(e.u, u) < 1e-15);
+        }
+    }
+
+    /// The paper's Legendre forms (physics.md §1), evaluated with `ellip`'s K, F, E, E(φ, k).
+    fn legendre(phi0: f64) -> (f64, f64, f64) {
+        let s = phi0.sin();
+        let m = 0.5 * (1.0 + s);
+        let theta1 = (1.0 / (2.0 * m).sqrt()).asin();
+        let sqrt_p = ellip::ellipk(m).unwrap() - ellip::ellipf(theta1, m).unwrap();
+        let p = sqrt_p * sqrt_p;
+        let u =
+            1.0 - 2.0 / sqrt_p * (ellip::ellipe(m).unwrap() - ellip::ellipeinc(theta1, m).unwrap());
+        let w = 1.0 - (2.0 * s / p).sqrt();
+        (p, u, w)
+    }
+
+    #[test]
+    fn agrees_with_paper_legendre_forms() {
+        for deg in [5.0, 15.0, 25.0, 35.0, 45.0, 60.0, 75.0, 85.0, 89.0] {
+            let (p, u, w) = legendre(f64::to_radians(deg));
+            let e = solve_load(p).unwrap();
+            assert!(rel(e.u, u) < 1e-12, "deg={deg}: {} vs {u}", e.u);
+            assert!(rel(e.w, w) < 1e-9, "deg={deg}: {} vs {w}", e.w);
+            assert!(rel(e.phi0.to_degrees(), deg) < 1e-11);
+        }
+    }
+
+    #[test]
+    fn small_load_limit() {
+        for p in [1e-300, 1e-12, 1e-7, 1e-6, 2e-6, 1e-5, 1e-4, 1e-3] {
+            let e = solve_load(p).unwrap();
+            let p2 = p * p;
+            let u = p / 3.0 * (1.0 - 4.0 / 35.0 * p2);
+            let w = p2 / 15.0 * (1.0 - 4.0 / 21.0 * p2);
+            assert!(rel(e.u, u) < 5e-15 + p2 * p2, "p={p}: {} vs {u}", e.u);
+            assert!(
+                e.w == w || rel(e.w, w) < 1e-13 + p2 * p2,
+                "p={p}: {} vs {w}",
+                e.w
+            );
+            let back = solve_deflection(e.u).unwrap();
+            assert!(rel(back.p, p) < 5e-15, "p={p}: {}", back.p);
+        }
+        assert_eq!(solve_load(0.0).unwrap().u, 0.0);
+        assert_eq!(solve_deflection(0.0).unwrap().p, 0.0);
+    }
+
+    #[test]
+    fn continuity_across_routes_and_monotone() {
+        let mut last = solve_deflection(0.0).unwrap();
+        for k in 1..=990 {
+            let u = k as f64 * 1e-3;
+            let e = solve_deflection(u).unwrap();
+            // φ0 is within an ulp of π/2 at the top of the range
+            assert!(e.p > last.p && e.w > last.w && e.phi0 >= last.phi0, "u={u}");
+            last = e;
+        }
+        // across σ = 0.4 (switch of routes): both sides agree smoothly
+        let s = exact_switch_p();
+        let a = solve_load(s * (1.0 - 1e-12)).unwrap();
+        let b = solve_load(s * (1.0 + 1e-12)).unwrap();
+        assert!(rel(a.u, b.u) < 1e-11 && rel(a.w, b.w) < 1e-11);
+    }
+
+    /// p at sin φ0 = 0.4, where the solver changes route.
+    fn exact_switch_p() -> f64 {
+        legendre(0.4f64.asin()).0
+    }
+
+    #[test]
+    fn large_loads_and_errors() {
+        let e = solve_load(P_MAX).unwrap();
+        assert!(e.u > 0.99 && e.u < 1.0 && e.w < 1.0);
+        let e = solve_deflection(U_MAX_DIRECT).unwrap();
+        assert!(rel(e.u, U_MAX_DIRECT) < 1e-14 && e.p > 1000.0);
+        assert!(matches!(
+            solve_load(f64::NAN),
+            Err(PhysicsError::Invalid { .. })
+        ));
+        assert!(matches!(
+            solve_load(1e5),
+            Err(PhysicsError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            solve_deflection(1.0),
+            Err(PhysicsError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            solve_deflection(f64::INFINITY),
+            Err(PhysicsError::Invalid { .. })
+        ));
+        let m = solve_load(-2.0).unwrap();
+        let e = solve_load(2.0).unwrap();
+        assert_eq!((m.u, m.w, m.phi0), (-e.u, e.w, -e.phi0));
+    }
+
+    #[test]
+    fn log_sweeps_never_fail_and_round_trip() {
+        for k in 0..=3240 {
+            let p = 10f64.powf(-320.0 + k as f64 * 0.1).min(P_MAX);
+            let e = solve_load(p).unwrap();
+            assert!(e.u.is_finite() && e.w.is_finite() && e.u < 1.0, "p={p:e}");
+            if p > 1e-300 && e.u <= U_MAX_DIRECT {
+                let back = solve_deflection(e.u).unwrap();
+                assert!(rel(back.p, p) < 1e-12, "p={p:e}: {:e}", back.p);
+            }
+        }
+        for k in 0..=3200 {
+            let u = 10f64.powf(-320.0 + k as f64 * 0.1).min(U_MAX_DIRECT);
+            let e = solve_deflection(u).unwrap();
+            assert!(e.p.is_finite() && e.p > 0.0, "u={u:e}");
+        }
+    }
+
+    #[test]
+    fn fast_table_accuracy() {
+        let n = 10_000;
+        let (mut ep, mut ed, mut ew) = (0.0f64, 0.0f64, 0.0f64);
+        for k in 0..=n {
+            let u = (k as f64 / n as f64 * U_MAX).max(1e-7);
+            let e = solve_deflection(u).unwrap();
+            let (p, dp) = p_and_slope(u).unwrap();
+            assert_eq!(p, p_of_u(u).unwrap());
+            assert_eq!((p, w_of_u(u).unwrap()), p_and_w(u).unwrap());
+            ep = ep.max(rel(p, e.p));
+            ew = ew.max(rel(w_of_u(u).unwrap(), e.w));
+            // slope vs central difference of the exact solution
+            let du = 1e-5 * u.clamp(1e-3, 0.01);
+            let lo = solve_deflection(u - du).unwrap().p;
+            let hi = solve_deflection((u + du).min(U_MAX_DIRECT)).unwrap().p;
+            let fd = (hi - lo) / ((u + du).min(U_MAX_DIRECT) - (u - du));
+            if k % 10 == 0 {
+                ed = ed.max(rel(dp, fd));
+            }
+        }
+        eprintln!("fast table max rel error: p {ep:e}, dp/du {ed:e}, w {ew:e}");
+        assert!(ep <= 1e-9 && ew <= 1e-9, "p {ep:e}, w {ew:e}");
+        assert!(ed <= 1e-7, "dp/du {ed:e}");
+        // ends and symmetry
+        assert_eq!(p_of_u(0.0).unwrap(), 0.0);
+        assert_eq!(p_of_u(-0.3).unwrap(), -p_of_u(0.3).unwrap());
+        assert_eq!(w_of_u(-0.3).unwrap(), w_of_u(0.3).unwrap());
+        assert!((p_and_slope(0.0).unwrap().1 - 3.0).abs() < 1e-9);
+        assert!(rel(p_of_u(U_MAX).unwrap(), solve_deflection(U_MAX).unwrap().p) < 1e-9);
+        assert!(matches!(
+            p_of_u(f64::NAN),
+            Err(PhysicsError::Invalid { .. })
+        ));
+        assert!(matches!(
+            p_of_u(-0.951),
+            Err(PhysicsError::OutOfRange { .. })
+        ));
+        assert!(matches!(
+            w_of_u(f64::NEG_INFINITY),
+            Err(PhysicsError::Invalid { .. })
+        ));
+    }
+}

@@ -1,0 +1,333 @@
+//! The folded-beam suspension built from identical fixed-free cantilevers (physics.md §3, the
+//! paper's Eq. 17): `n_series` cantilevers in series and `n_parallel` in parallel, so at shuttle
+//! displacement X [m] each cantilever deflects u = X / (n_series L) and the restoring force is
+//! `k_NF(X) = n_parallel (E I / L²) p(u)`, odd in X.
+
+use super::{PhysicsError, SpringForce, elastica, fit};
+
+/// Which load–deflection law p(u) of one cantilever the suspension uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StiffnessModel {
+    /// Exact inextensible elastica (fast table of the elliptic-integral solution).
+    Exact = 1,
+    /// The paper's rational fit, Eq. 12 (odd extension for u < 0).
+    RationalFit = 2,
+    /// Linear beam theory p = 3u.
+    Linear = 3,
+}
+
+impl StiffnessModel {
+    /// Model from its FMU parameter value (1 exact, 2 rational fit, 3 linear).
+    pub fn from_i32(v: i32) -> Result<Self, PhysicsError> {
+        match v {
+            1 => Ok(Self::Exact),
+            2 => Ok(Self::RationalFit),
+            3 => Ok(Self::Linear),
+            _ => Err(PhysicsError::Invalid {
+                what: "stiffness_model",
+                value: v as f64,
+            }),
+        }
+    }
+
+    /// Largest |u| = |δy|/L the model accepts [1]: the exact table's end 0.95, a margin below
+    /// the fit's pole (0.90 < 0.92010), and 0.95 for the linear law.
+    pub fn u_limit(self) -> f64 {
+        match self {
+            Self::Exact | Self::Linear => elastica::U_MAX,
+            Self::RationalFit => U_LIMIT_FIT,
+        }
+    }
+}
+
+/// Largest |u| for the rational fit, a safety margin below its pole at u ≈ 0.92010.
+pub const U_LIMIT_FIT: f64 = 0.90;
+
+/// Folded-beam suspension of the shuttle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Suspension {
+    /// Young's modulus E [Pa].
+    pub e: f64,
+    /// Second moment of area of one cantilever's cross-section about the bending axis I [m⁴].
+    pub i: f64,
+    /// Length of one cantilever L [m] (half a flexible arm).
+    pub l: f64,
+    /// In-plane thickness (width in the bending direction) of a cantilever h [m].
+    pub h: f64,
+    /// Number of cantilevers in series between shuttle and anchor [1].
+    pub n_series: u32,
+    /// Number of such chains in parallel [1].
+    pub n_parallel: u32,
+    /// Load–deflection law of one cantilever.
+    pub model: StiffnessModel,
+}
+
+impl Suspension {
+    /// Validated suspension: E, I, L, h finite and > 0; n_series, n_parallel ≥ 1.
+    pub fn new(
+        e: f64,
+        i: f64,
+        l: f64,
+        h: f64,
+        n_series: u32,
+        n_parallel: u32,
+        model: StiffnessModel,
+    ) -> Result<Self, PhysicsError> {
+        for (what, value) in [("E", e), ("I", i), ("L", l), ("h", h)] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(PhysicsError::Invalid { what, value });
+            }
+        }
+        for (what, n) in [("n_series", n_series), ("n_parallel", n_parallel)] {
+            if n < 1 {
+                return Err(PhysicsError::Invalid {
+                    what,
+                    value: n as f64,
+                });
+            }
+        }
+        let s = Self {
+            e,
+            i,
+            l,
+            h,
+            n_series,
+            n_parallel,
+            model,
+        };
+        // products such as E I / L² must stay finite and non-zero
+        let scale = s.force_scale();
+        if !(scale.is_finite() && scale > 0.0 && s.x_limit().is_finite()) {
+            return Err(PhysicsError::Invalid {
+                what: "E I / L²",
+                value: scale,
+            });
+        }
+        Ok(s)
+    }
+
+    /// E I / L² of one cantilever [N].
+    #[inline]
+    fn cantilever_scale(&self) -> f64 {
+        self.e * self.i / (self.l * self.l)
+    }
+
+    /// Force per unit p of the whole suspension, n_parallel E I / L² [N].
+    #[inline]
+    fn force_scale(&self) -> f64 {
+        self.n_parallel as f64 * self.cantilever_scale()
+    }
+
+    /// Normalized deflection of one cantilever u = x / (n_series L) [1] at shuttle
+    /// displacement `x` [m].
+    #[inline]
+    pub fn u_beam(&self, x: f64) -> f64 {
+        x / (self.n_series as f64 * self.l)
+    }
+
+    /// |x| [m] beyond which the model refuses: u_limit · n_series · L.
+    #[inline]
+    pub fn x_limit(&self) -> f64 {
+        self.model.u_limit() * self.n_series as f64 * self.l
+    }
+
+    /// Small-deflection stiffness K = 3 n_parallel E I / (n_series L³) [N/m].
+    pub fn linear_stiffness(&self) -> f64 {
+        3.0 * self.force_scale() / (self.n_series as f64 * self.l)
+    }
+
+    /// u of `x`, refused beyond the model's range or for non-finite `x`.
+    #[inline]
+    fn checked_u(&self, x: f64) -> Result<f64, PhysicsError> {
+        let u = self.u_beam(x);
+        if u.abs() <= self.model.u_limit() {
+            Ok(u)
+        } else if !x.is_finite() {
+            Err(PhysicsError::Invalid {
+                what: "x",
+                value: x,
+            })
+        } else {
+            Err(PhysicsError::OutOfRange {
+                what: "x",
+                value: x,
+                limit: self.x_limit(),
+            })
+        }
+    }
+
+    /// p(u) and dp/du of the model at |u| within range (p odd, slope even).
+    #[inline]
+    fn p_and_slope(&self, u: f64) -> Result<(f64, f64), PhysicsError> {
+        match self.model {
+            StiffnessModel::Exact => elastica::p_and_slope(u),
+            StiffnessModel::RationalFit => {
+                let (p, dp) = fit::p_fit_and_slope(u.abs());
+                Ok((p.copysign(u), dp))
+            }
+            StiffnessModel::Linear => Ok((3.0 * u, 3.0)),
+        }
+    }
+
+    /// Restoring force k_NF(x) [N] and its slope dk_NF/dx [N/m] at shuttle displacement `x` [m].
+    #[inline]
+    pub fn spring_force_and_slope(&self, x: f64) -> Result<(f64, f64), PhysicsError> {
+        let u = self.checked_u(x)?;
+        let (p, dp) = self.p_and_slope(u)?;
+        let scale = self.force_scale();
+        Ok((scale * p, scale * dp / (self.n_series as f64 * self.l)))
+    }
+
+    /// Peak bending stress at the clamp of one cantilever σ [Pa] at shuttle displacement `x` [m]
+    /// (Eq. 34): σ = P (L − δx) (h/2) / I with P = (E I / L²) p(u) and δx = w(u) L from the exact
+    /// elastica for the exact and fitted models, δx = 0 for the linear one (Eq. 36:
+    /// σ = 3 E h δy / (2 L²)). Signed like `x` (odd in x); its magnitude is the peak stress.
+    #[inline]
+    pub fn stress(&self, x: f64) -> Result<f64, PhysicsError> {
+        let u = self.checked_u(x)?;
+        let (p, w) = match self.model {
+            StiffnessModel::Exact => elastica::p_and_w(u)?,
+            StiffnessModel::RationalFit => (fit::p_fit(u.abs()).copysign(u), elastica::w_of_u(u)?),
+            StiffnessModel::Linear => (3.0 * u, 0.0),
+        };
+        // (E I / L²) p · L (1 − w) · (h/2) / I = E h p (1 − w) / (2 L)
+        Ok(self.e * self.h * p * (1.0 - w) / (2.0 * self.l))
+    }
+}
+
+impl SpringForce for Suspension {
+    /// Restoring force k_NF(x) [N] at shuttle displacement `x` [m].
+    #[inline]
+    fn spring_force(&self, x: f64) -> Result<f64, PhysicsError> {
+        let u = self.checked_u(x)?;
+        let p = match self.model {
+            StiffnessModel::Exact => elastica::p_of_u(u)?,
+            StiffnessModel::RationalFit => fit::p_fit(u.abs()).copysign(u),
+            StiffnessModel::Linear => 3.0 * u,
+        };
+        Ok(self.force_scale() * p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper(model: StiffnessModel) -> Suspension {
+        Suspension::new(1.4e11, 7.1458e-24, 125e-6, 3e-6, 4, 8, model).unwrap()
+    }
+
+    const MODELS: [StiffnessModel; 3] = [
+        StiffnessModel::Exact,
+        StiffnessModel::RationalFit,
+        StiffnessModel::Linear,
+    ];
+
+    #[test]
+    fn force_table_of_physics_md() {
+        // X [µm], exact, fit, linear [µN] (two decimals)
+        for (x, ex, fi, li) in [
+            (37.72, 116.61, 122.67, 115.92),
+            (70.0, 219.57, 226.93, 215.13),
+            (179.5, 637.76, 637.43, 551.65),
+            (190.0, 688.29, 686.98, 583.92),
+        ] {
+            for (model, want) in MODELS.into_iter().zip([ex, fi, li]) {
+                let f = paper(model).spring_force(x * 1e-6).unwrap() * 1e6;
+                assert!(
+                    (f - want).abs() <= 0.005,
+                    "{model:?} at {x} µm: {f} vs {want}"
+                );
+            }
+        }
+        let s = paper(StiffnessModel::Exact);
+        assert!((s.linear_stiffness() - 3.0733).abs() < 5e-5);
+        assert!((s.cantilever_scale() * s.l * s.l - 1.000412e-12).abs() < 5e-19);
+        assert!((s.u_beam(37.72e-6) - 0.0754).abs() < 5e-5);
+    }
+
+    #[test]
+    fn odd_and_slope_matches_finite_difference() {
+        for model in MODELS {
+            let s = paper(model);
+            for k in -20..=20 {
+                let x = k as f64 / 20.0 * 0.99 * s.x_limit();
+                let (f, df) = s.spring_force_and_slope(x).unwrap();
+                assert_eq!(f, s.spring_force(x).unwrap());
+                assert_eq!(f, -s.spring_force(-x).unwrap());
+                assert_eq!(s.stress(x).unwrap(), -s.stress(-x).unwrap());
+                let h = 1e-10;
+                let fd =
+                    (s.spring_force(x + h).unwrap() - s.spring_force(x - h).unwrap()) / (2.0 * h);
+                assert!(
+                    ((df - fd) / df).abs() < 1e-5,
+                    "{model:?} x={x}: {df} vs {fd}"
+                );
+            }
+            let k0 = s.spring_force_and_slope(0.0).unwrap().1;
+            let want = match model {
+                StiffnessModel::RationalFit => s.linear_stiffness() * 27050.0 / 8347.0 / 3.0,
+                _ => s.linear_stiffness(),
+            };
+            assert!(((k0 - want) / want).abs() < 1e-12, "{model:?}");
+        }
+    }
+
+    #[test]
+    fn stress_small_deflection_limit() {
+        let s = paper(StiffnessModel::Exact);
+        let dy = 1e-9; // one cantilever's deflection δy [m]
+        let x = dy * s.n_series as f64;
+        let want = 3.0 * s.e * s.h * dy / (2.0 * s.l * s.l);
+        for model in [StiffnessModel::Exact, StiffnessModel::Linear] {
+            let got = paper(model).stress(x).unwrap();
+            assert!(
+                ((got - want) / want).abs() < 1e-9,
+                "{model:?}: {got} vs {want}"
+            );
+        }
+        // linear model is exactly Eq. 36 at any deflection
+        let lin = paper(StiffnessModel::Linear);
+        let x = 150e-6;
+        let want = 3.0 * lin.e * lin.h * (x / 4.0) / (2.0 * lin.l * lin.l);
+        assert!(((lin.stress(x).unwrap() - want) / want).abs() < 1e-14);
+        // exact: P (L − δx) h / (2 I) from the direct solution
+        let e = elastica::solve_deflection(s.u_beam(x)).unwrap();
+        let want = s.cantilever_scale() * e.p * s.l * (1.0 - e.w) * s.h / (2.0 * s.i);
+        assert!(((s.stress(x).unwrap() - want) / want).abs() < 1e-9);
+    }
+
+    #[test]
+    fn refuses_out_of_range_and_nan() {
+        for model in MODELS {
+            let s = paper(model);
+            let lim = s.x_limit();
+            assert!(s.spring_force(lim).is_ok() && s.stress(-lim).is_ok());
+            for x in [lim * (1.0 + 1e-12), -2.0 * lim, 1e300] {
+                assert!(matches!(
+                    s.spring_force(x),
+                    Err(PhysicsError::OutOfRange { what: "x", .. })
+                ));
+                assert!(s.spring_force_and_slope(x).is_err() && s.stress(x).is_err());
+            }
+            assert!(matches!(
+                s.spring_force(f64::NAN),
+                Err(PhysicsError::Invalid { what: "x", .. })
+            ));
+            assert!(s.stress(f64::NAN).is_err());
+            assert!(matches!(
+                s.spring_force_and_slope(f64::NEG_INFINITY),
+                Err(PhysicsError::Invalid { what: "x", .. })
+            ));
+        }
+        assert!((paper(StiffnessModel::RationalFit).x_limit() - 0.9 * 500e-6).abs() < 1e-18);
+        assert!((paper(StiffnessModel::Exact).x_limit() - 0.95 * 500e-6).abs() < 1e-18);
+        let bad = Suspension::new(f64::NAN, 1.0, 1.0, 1.0, 1, 1, StiffnessModel::Exact);
+        assert!(matches!(bad, Err(PhysicsError::Invalid { what: "E", .. })));
+        assert!(Suspension::new(1.0, 1.0, -1.0, 1.0, 1, 1, StiffnessModel::Exact).is_err());
+        assert!(Suspension::new(1.0, 1.0, 1.0, 1.0, 0, 1, StiffnessModel::Exact).is_err());
+        assert!(Suspension::new(1e300, 1e300, 1e-300, 1.0, 1, 1, StiffnessModel::Exact).is_err());
+        assert_eq!(StiffnessModel::from_i32(2), Ok(StiffnessModel::RationalFit));
+        assert!(StiffnessModel::from_i32(0).is_err());
+    }
+}
