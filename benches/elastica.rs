@@ -59,6 +59,28 @@ fn main() {
         start.elapsed().as_secs_f64() * 1e3
     );
 
+    // Accuracy of the table against the direct solution on a dense grid, ends included.
+    let grid = 20_000;
+    let mut worst = (0.0f64, 0.0f64);
+    for k in 0..=grid {
+        let u = elastica::U_MAX * k as f64 / grid as f64;
+        if let (Ok(fast), Ok(direct)) = (elastica::p_of_u(u), elastica::solve_deflection(u))
+            && direct.p > 0.0
+        {
+            let rel = (fast - direct.p).abs() / direct.p;
+            if rel > worst.0 {
+                worst = (rel, u);
+            }
+        }
+    }
+    println!(
+        "fast p(u) vs direct: max relative error {:.2e} (at u = {:.4}) over {} points of [0, {}]",
+        worst.0,
+        worst.1,
+        grid + 1,
+        elastica::U_MAX
+    );
+
     let fast_p = time_per_call(&us, reps_fast, runs, |u| elastica::p_of_u(u).unwrap_or(0.0));
     let fast_ps = time_per_call(&us, reps_fast, runs, |u| {
         elastica::p_and_slope(u).map_or(0.0, |(p, d)| p + d)

@@ -23,10 +23,10 @@
     providesDirectionalDerivative="false"/>
 
   <UnitDefinitions>
-    <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="um" factor="1e6"/></Unit>
+    <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="µm" factor="1e6"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
     <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
-    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="uN" factor="1e6"/></Unit>
+    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="µN" factor="1e6"/></Unit>
     <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/><DisplayUnit name="MPa" factor="1e-6"/></Unit>
     <Unit name="kg"><BaseUnit kg="1"/></Unit>
     <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
@@ -55,15 +55,15 @@
 
   <ModelVariables>
     <!-- 1 --> <ScalarVariable name="F" valueReference="1" causality="input" variability="continuous" description="actuator force on the shuttle">
-      <Real unit="N" displayUnit="uN" start="0"/></ScalarVariable>
+      <Real unit="N" displayUnit="µN" start="0"/></ScalarVariable>
     <!-- 2 --> <ScalarVariable name="x" valueReference="2" causality="output" variability="continuous" initial="calculated" description="shuttle displacement from the unloaded position">
-      <Real unit="m" displayUnit="um"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm"/></ScalarVariable>
     <!-- 3 --> <ScalarVariable name="v" valueReference="3" causality="output" variability="continuous" initial="calculated" description="shuttle velocity">
       <Real unit="m/s"/></ScalarVariable>
     <!-- 4 --> <ScalarVariable name="theta" valueReference="4" causality="output" variability="continuous" initial="calculated" description="crank angle from top dead centre, in [0, pi]">
       <Real unit="rad" displayUnit="deg"/></ScalarVariable>
     <!-- 5 --> <ScalarVariable name="F_spring" valueReference="5" causality="output" variability="continuous" initial="calculated" description="suspension restoring force k_NF(x)">
-      <Real unit="N" displayUnit="uN"/></ScalarVariable>
+      <Real unit="N" displayUnit="µN"/></ScalarVariable>
     <!-- 6 --> <ScalarVariable name="u_beam" valueReference="6" causality="output" variability="continuous" initial="calculated" description="normalized deflection dy/L of one cantilever">
       <Real unit="1"/></ScalarVariable>
     <!-- 7 --> <ScalarVariable name="sigma" valueReference="7" causality="output" variability="continuous" initial="calculated" description="peak bending stress at the cantilever clamp (Eq. 34)">
@@ -77,9 +77,9 @@
     <!-- 11 --> <ScalarVariable name="I" valueReference="13" causality="parameter" variability="fixed" initial="exact" description="second moment of area of one beam">
       <Real unit="m4" start="7.1458e-24" min="0"/></ScalarVariable>
     <!-- 12 --> <ScalarVariable name="L" valueReference="14" causality="parameter" variability="fixed" initial="exact" description="length of one cantilever (half of the 250 um arm)">
-      <Real unit="m" displayUnit="um" start="1.25e-4" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="1.25e-4" min="0"/></ScalarVariable>
     <!-- 13 --> <ScalarVariable name="h" valueReference="15" causality="parameter" variability="fixed" initial="exact" description="in-plane beam thickness (for the stress)">
-      <Real unit="m" displayUnit="um" start="3e-6" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="3e-6" min="0"/></ScalarVariable>
     <!-- 14 --> <ScalarVariable name="n_series" valueReference="16" causality="parameter" variability="fixed" initial="exact" description="cantilevers in series between frame and shuttle">
       <Integer start="4" min="1"/></ScalarVariable>
     <!-- 15 --> <ScalarVariable name="n_parallel" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="cantilever chains in parallel">
@@ -87,13 +87,13 @@
     <!-- 16 --> <ScalarVariable name="stiffness_model" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="load-deflection law: 1 exact, 2 rational_fit, 3 linear">
       <Enumeration declaredType="StiffnessModel" start="1"/></ScalarVariable>
     <!-- 17 --> <ScalarVariable name="r" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="crank length">
-      <Real unit="m" displayUnit="um" start="4e-5" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="4e-5" min="0"/></ScalarVariable>
     <!-- 18 --> <ScalarVariable name="l" valueReference="20" causality="parameter" variability="fixed" initial="exact" description="coupler length (not in the paper; 4 r chosen)">
-      <Real unit="m" displayUnit="um" start="1.6e-4" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="1.6e-4" min="0"/></ScalarVariable>
     <!-- 19 --> <ScalarVariable name="theta0" valueReference="21" causality="parameter" variability="fixed" initial="exact" description="crank angle at x = 0 (not in the paper; 30 deg chosen)">
       <Real unit="rad" displayUnit="deg" start="0.5235987755982988" min="0" max="3.141592653589793"/></ScalarVariable>
     <!-- 20 --> <ScalarVariable name="x0" valueReference="22" causality="parameter" variability="fixed" initial="exact" description="initial shuttle displacement">
-      <Real unit="m" displayUnit="um" start="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="0"/></ScalarVariable>
     <!-- 21 --> <ScalarVariable name="v0" valueReference="23" causality="parameter" variability="fixed" initial="exact" description="initial shuttle velocity">
       <Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 22 --> <ScalarVariable name="sigma_ult" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="ultimate tensile strength (polysilicon); a warning is logged beyond it">

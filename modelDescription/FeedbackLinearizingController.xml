@@ -23,10 +23,10 @@
     providesDirectionalDerivative="false"/>
 
   <UnitDefinitions>
-    <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="um" factor="1e6"/></Unit>
+    <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="µm" factor="1e6"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
     <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
-    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="uN" factor="1e6"/></Unit>
+    <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="µN" factor="1e6"/></Unit>
     <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/><DisplayUnit name="MPa" factor="1e-6"/></Unit>
     <Unit name="kg"><BaseUnit kg="1"/></Unit>
     <Unit name="N.s/m"><BaseUnit kg="1" s="-1"/></Unit>
@@ -66,19 +66,19 @@
 
   <ModelVariables>
     <!-- 1 --> <ScalarVariable name="x" valueReference="1" causality="input" variability="continuous" description="measured shuttle displacement (the plant's output x)">
-      <Real unit="m" displayUnit="um" start="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="0"/></ScalarVariable>
     <!-- 2 --> <ScalarVariable name="v" valueReference="2" causality="input" variability="continuous" description="measured shuttle velocity (the plant's output v)">
       <Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 3 --> <ScalarVariable name="x_ref_in" valueReference="3" causality="input" variability="continuous" description="external shuttle reference position (reference = external)">
-      <Real unit="m" displayUnit="um" start="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="0"/></ScalarVariable>
     <!-- 4 --> <ScalarVariable name="v_ref_in" valueReference="4" causality="input" variability="continuous" description="external shuttle reference velocity (reference = external)">
       <Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 5 --> <ScalarVariable name="a_ref_in" valueReference="5" causality="input" variability="continuous" description="external shuttle reference acceleration (reference = external)">
       <Real unit="m/s2" start="0"/></ScalarVariable>
     <!-- 6 --> <ScalarVariable name="F" valueReference="30" causality="output" variability="continuous" initial="calculated" description="force command for the plant's input F, held over the next step">
-      <Real unit="N" displayUnit="uN"/></ScalarVariable>
+      <Real unit="N" displayUnit="µN"/></ScalarVariable>
     <!-- 7 --> <ScalarVariable name="x_ref" valueReference="31" causality="output" variability="continuous" initial="calculated" description="shuttle reference position in force">
-      <Real unit="m" displayUnit="um"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm"/></ScalarVariable>
     <!-- 8 --> <ScalarVariable name="v_ref" valueReference="32" causality="output" variability="continuous" initial="calculated" description="shuttle reference velocity in force">
       <Real unit="m/s"/></ScalarVariable>
     <!-- 9 --> <ScalarVariable name="a_ref" valueReference="33" causality="output" variability="continuous" initial="calculated" description="shuttle reference acceleration in force">
@@ -88,7 +88,7 @@
     <!-- 11 --> <ScalarVariable name="theta" valueReference="35" causality="output" variability="continuous" initial="calculated" description="crank angle computed from the measured x">
       <Real unit="rad" displayUnit="deg"/></ScalarVariable>
     <!-- 12 --> <ScalarVariable name="e_x" valueReference="36" causality="output" variability="continuous" initial="calculated" description="tracking error x_ref - x">
-      <Real unit="m" displayUnit="um"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm"/></ScalarVariable>
     <!-- 13 --> <ScalarVariable name="e_theta" valueReference="37" causality="output" variability="continuous" initial="calculated" description="crank angle error theta_ref - theta">
       <Real unit="rad" displayUnit="deg"/></ScalarVariable>
     <!-- 14 --> <ScalarVariable name="m" valueReference="10" causality="parameter" variability="fixed" initial="exact" description="shuttle mass (the controller's model of the plant)">
@@ -100,9 +100,9 @@
     <!-- 17 --> <ScalarVariable name="I" valueReference="13" causality="parameter" variability="fixed" initial="exact" description="second moment of area of one beam">
       <Real unit="m4" start="7.1458e-24" min="0"/></ScalarVariable>
     <!-- 18 --> <ScalarVariable name="L" valueReference="14" causality="parameter" variability="fixed" initial="exact" description="length of one cantilever (half of the 250 um arm)">
-      <Real unit="m" displayUnit="um" start="1.25e-4" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="1.25e-4" min="0"/></ScalarVariable>
     <!-- 19 --> <ScalarVariable name="h" valueReference="15" causality="parameter" variability="fixed" initial="exact" description="in-plane beam thickness (for the stress)">
-      <Real unit="m" displayUnit="um" start="3e-6" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="3e-6" min="0"/></ScalarVariable>
     <!-- 20 --> <ScalarVariable name="n_series" valueReference="16" causality="parameter" variability="fixed" initial="exact" description="cantilevers in series between frame and shuttle">
       <Integer start="4" min="1"/></ScalarVariable>
     <!-- 21 --> <ScalarVariable name="n_parallel" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="cantilever chains in parallel">
@@ -110,9 +110,9 @@
     <!-- 22 --> <ScalarVariable name="stiffness_model" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="load-deflection law: 1 exact, 2 rational_fit, 3 linear">
       <Enumeration declaredType="StiffnessModel" start="1"/></ScalarVariable>
     <!-- 23 --> <ScalarVariable name="r" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="crank length">
-      <Real unit="m" displayUnit="um" start="4e-5" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="4e-5" min="0"/></ScalarVariable>
     <!-- 24 --> <ScalarVariable name="l" valueReference="20" causality="parameter" variability="fixed" initial="exact" description="coupler length (not in the paper; 4 r chosen)">
-      <Real unit="m" displayUnit="um" start="1.6e-4" min="0"/></ScalarVariable>
+      <Real unit="m" displayUnit="µm" start="1.6e-4" min="0"/></ScalarVariable>
     <!-- 25 --> <ScalarVariable name="theta0" valueReference="21" causality="parameter" variability="fixed" initial="exact" description="crank angle at x = 0 (not in the paper; 30 deg chosen)">
       <Real unit="rad" displayUnit="deg" start="0.5235987755982988" min="0" max="3.141592653589793"/></ScalarVariable>
     <!-- 26 --> <ScalarVariable name="Kp" valueReference="40" causality="parameter" variability="fixed" initial="exact" description="proportional gain: omega_c^2 with omega_c = 2 pi 60 kHz">
@@ -122,9 +122,9 @@
     <!-- 28 --> <ScalarVariable name="Ki" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="integral gain (0: the paper's PD); stable for 0 &lt;= Ki &lt; Kp Kd">
       <Real unit="1/s3" start="0" min="0"/></ScalarVariable>
     <!-- 29 --> <ScalarVariable name="F_min" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="lower actuator force limit">
-      <Real unit="N" displayUnit="uN" start="-1e-3"/></ScalarVariable>
+      <Real unit="N" displayUnit="µN" start="-1e-3"/></ScalarVariable>
     <!-- 30 --> <ScalarVariable name="F_max" valueReference="44" causality="parameter" variability="fixed" initial="exact" description="upper actuator force limit">
-      <Real unit="N" displayUnit="uN" start="1e-3"/></ScalarVariable>
+      <Real unit="N" displayUnit="µN" start="1e-3"/></ScalarVariable>
     <!-- 31 --> <ScalarVariable name="reference" valueReference="45" causality="parameter" variability="fixed" initial="exact" description="where the reference comes from: 1 profile, 2 external inputs">
       <Enumeration declaredType="ReferenceSource" start="1"/></ScalarVariable>
     <!-- 32 --> <ScalarVariable name="profile" valueReference="46" causality="parameter" variability="fixed" initial="exact" description="crank dwell profile: a preset name (case1, case2) or a text in the profile grammar">

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Everything a fresh machine needs before the FMUs can be built and driven:
+# Debian's libclang-dev (bindgen inside the fmi crate), a Python venv in .venv with
+# requirements.txt, and the Rust toolchain (expected to be installed by rustup already).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! command -v cargo >/dev/null; then
+  echo "setup: cargo not found; install Rust with rustup first" >&2
+  exit 1
+fi
+
+if ! dpkg -s libclang-dev >/dev/null 2>&1; then
+  echo "setup: installing libclang-dev"
+  SUDO=""
+  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libclang-dev >/dev/null
+fi
+
+if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating .venv"
+  python3 -m venv .venv
+fi
+if ! .venv/bin/python -c "import fmpy, numpy, scipy, matplotlib, pytest" 2>/dev/null \
+   || ! cmp -s requirements.txt .venv/.requirements.installed; then
+  echo "setup: installing Python packages"
+  .venv/bin/pip install -q --disable-pip-version-check -r requirements.txt
+  cp requirements.txt .venv/.requirements.installed
+fi

@@ -1,0 +1,40 @@
+"""Shared fixtures: the packaged FMUs (built by ./build_fmu.sh) and their model descriptions."""
+
+import pathlib
+import sys
+
+import pytest
+from fmpy import read_model_description
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+DIST = ROOT / "dist"
+sys.path.insert(0, str(ROOT))
+
+PLANT = DIST / "CompliantMechanism.fmu"
+CONTROLLER = DIST / "FeedbackLinearizingController.fmu"
+
+
+def _require(path: pathlib.Path) -> str:
+    if not path.exists():
+        pytest.exit(f"{path} is missing: run ./build_fmu.sh first", returncode=2)
+    return str(path)
+
+
+@pytest.fixture(scope="session")
+def plant_fmu() -> str:
+    return _require(PLANT)
+
+
+@pytest.fixture(scope="session")
+def controller_fmu() -> str:
+    return _require(CONTROLLER)
+
+
+@pytest.fixture(scope="session")
+def plant_md(plant_fmu):
+    return read_model_description(plant_fmu)
+
+
+@pytest.fixture(scope="session")
+def controller_md(controller_fmu):
+    return read_model_description(controller_fmu)
