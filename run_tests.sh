@@ -6,6 +6,6 @@ cd "$(dirname "$0")"
 scripts/setup.sh
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets --quiet -- -D warnings
-cargo test --release --workspace --quiet
 ./build_fmu.sh
+cargo test --release --workspace --quiet
 .venv/bin/python -m pytest tests -q

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Everything a fresh machine needs before the FMUs can be built and driven:
-# Debian's libclang-dev (bindgen inside the fmi crate), a Python venv in .venv with
+# Debian packages (below), a Python venv in .venv with
 # requirements.txt, and the Rust toolchain (expected to be installed by rustup already).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,12 +10,18 @@ if ! command -v cargo >/dev/null; then
   exit 1
 fi
 
-if ! dpkg -s libclang-dev >/dev/null 2>&1; then
-  echo "setup: installing libclang-dev"
+# libclang-dev: bindgen in the fmi crate; valgrind: the memory check.
+DEBIAN_PACKAGES=(libclang-dev valgrind)
+missing=()
+for pkg in "${DEBIAN_PACKAGES[@]}"; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
   SUDO=""
   [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   $SUDO apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libclang-dev >/dev/null
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
 if [ ! -x .venv/bin/python ]; then

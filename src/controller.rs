@@ -5,6 +5,7 @@
 
 use crate::control::law::{Command, ExternalReference, Gains, Law, LawState, Limits};
 use crate::control::profile::{Profile, Reference};
+use crate::fmi2::bytes::{Reader, Writer};
 use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, Variable, variables};
 use crate::mechanism::MechanismParameters;
 use crate::physics::slider_crank::SliderCrank;
@@ -402,6 +403,88 @@ impl Model for Controller {
         self.built = Some(self.parameters.build()?);
         self.outputs = None;
         self.outputs().map(|_| ())
+    }
+
+    fn save(&self, w: &mut Writer) {
+        let p = &self.parameters;
+        p.mechanism.save(w);
+        for x in [
+            p.gains.kp,
+            p.gains.kd,
+            p.gains.ki,
+            p.limits.f_min,
+            p.limits.f_max,
+            p.t_s,
+        ] {
+            w.f64(x);
+        }
+        w.i32(p.source as i32);
+        w.str(&p.profile);
+        w.bool(p.compensation);
+        let i = &self.inputs;
+        for x in [
+            i.x,
+            i.v,
+            i.external.x,
+            i.external.v,
+            i.external.a,
+            self.t,
+            self.h_next,
+            self.state.integral,
+        ] {
+            w.f64(x);
+        }
+        let (t_ext, r, [d0, d1, d2], jerk) = self.external.parts();
+        w.opt_f64(t_ext);
+        for x in [r.x, r.v, r.a, r.theta, d0, d1, d2, jerk] {
+            w.f64(x);
+        }
+        w.bool(self.built.is_some());
+    }
+
+    fn load(&mut self, r: &mut Reader) -> Result<(), ModelError> {
+        self.parameters.mechanism.load(r)?;
+        // Through the setters, so every value is checked as when a master sets it.
+        for vr in [vr::Kp, vr::Kd, vr::Ki, vr::F_min, vr::F_max, vr::T_s] {
+            let x = r.finite(Self::name(vr))?;
+            self.set_real(vr, x)?;
+        }
+        let source = r.i32("reference")?;
+        self.set_integer(vr::reference, source)?;
+        let profile = r.str("profile")?;
+        self.set_string(vr::profile, profile)?;
+        let compensation = r.bool("sampled_data_compensation")?;
+        self.set_boolean(vr::sampled_data_compensation, compensation)?;
+        for vr in [vr::x, vr::v, vr::x_ref_in, vr::v_ref_in, vr::a_ref_in] {
+            let x = r.finite(Self::name(vr))?;
+            self.set_real(vr, x)?;
+        }
+        self.t = r.finite("time")?;
+        self.h_next = r.finite("next step")?;
+        self.state.integral = r.finite("error integral")?;
+        let t_ext = r.opt_f64("external reference time")?;
+        let mut sample = [0.0; 8];
+        let names = [
+            "x_ref",
+            "v_ref",
+            "a_ref",
+            "theta_ref",
+            "jerk difference",
+            "jerk difference",
+            "jerk difference",
+            "jerk",
+        ];
+        for (slot, what) in sample.iter_mut().zip(names) {
+            *slot = r.finite(what)?;
+        }
+        let [x, v, a, theta, d0, d1, d2, jerk] = sample;
+        let reference = Reference { x, v, a, theta };
+        self.external = ExternalReference::from_parts(t_ext, reference, [d0, d1, d2], jerk);
+        if r.bool("initialized")? {
+            self.built = Some(self.parameters.build()?);
+        }
+        self.outputs = None;
+        Ok(())
     }
 
     fn do_step(&mut self, t: f64, h: f64, _warnings: &mut Vec<String>) -> Result<(), StepError> {

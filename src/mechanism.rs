@@ -2,6 +2,7 @@
 //! descriptions. Both FMUs carry them (the controller holds its own copy of the plant model), so
 //! they are set by variable name and their defaults are read from the model description.
 
+use crate::fmi2::bytes::{Reader, Writer};
 use crate::fmi2::{ModelError, Start, Variable, variables};
 use crate::physics::PhysicsError;
 use crate::physics::slider_crank::SliderCrank;
@@ -33,6 +34,11 @@ pub struct MechanismParameters {
     /// Crank angle at x = 0 [rad].
     pub theta0: f64,
 }
+
+/// The Real parameters, in the order an FMU state holds them.
+const REALS: [&str; 9] = ["m", "c", "E", "I", "L", "h", "r", "l", "theta0"];
+/// The Integer parameters, in the order an FMU state holds them.
+const INTEGERS: [&str; 3] = ["n_series", "n_parallel", "stiffness_model"];
 
 fn real(table: &'static [Variable], name: &str) -> f64 {
     match variables::start_of(table, name) {
@@ -157,6 +163,29 @@ impl MechanismParameters {
             "stiffness_model" => self.stiffness_model,
             _ => return None,
         })
+    }
+
+    /// Appends the parameters to an FMU state.
+    pub fn save(&self, w: &mut Writer) {
+        for name in REALS {
+            w.f64(self.get_real(name).unwrap_or(f64::NAN));
+        }
+        for name in INTEGERS {
+            w.i32(self.get_integer(name).unwrap_or(0));
+        }
+    }
+
+    /// Reads parameters saved by [`save`](Self::save) over `self`, each checked as when set.
+    pub fn load(&mut self, r: &mut Reader) -> Result<(), ModelError> {
+        for name in REALS {
+            let x = r.finite(name)?;
+            self.set_real(name, x).unwrap_or(Ok(()))?;
+        }
+        for name in INTEGERS {
+            let n = r.i32(name)?;
+            self.set_integer(name, n).unwrap_or(Ok(()))?;
+        }
+        Ok(())
     }
 
     /// The suspension these parameters describe, checked as a whole.

@@ -2,6 +2,7 @@
 //! Eq. 18), integrated with the force held over each communication step, and the slider–crank
 //! that turns the shuttle's travel x into the crank angle θ.
 
+use crate::fmi2::bytes::{Reader, Writer};
 use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, Variable, variables};
 use crate::mechanism::MechanismParameters;
 use crate::ode::{DormandPrince, StopReason, Tolerance, Work};
@@ -36,12 +37,6 @@ impl Mechanism {
         })
     }
 
-    /// (ẋ, v̇) with the force `f` [N] held.
-    fn rate(&self, f: f64, y: &Vector2<f64>) -> Result<Vector2<f64>, PhysicsError> {
-        let spring = self.suspension.spring_force(y[0])?;
-        Ok(Vector2::new(y[1], (f - self.c * y[1] - spring) / self.m))
-    }
-
     fn outputs(&self, y: &Vector2<f64>) -> Result<Outputs, PhysicsError> {
         let x = y[0];
         let (x_min, x_max) = self.crank.x_range();
@@ -51,8 +46,31 @@ impl Mechanism {
             f_spring: self.suspension.spring_force(x)?,
             u_beam: self.suspension.u_beam(x),
             sigma: self.suspension.stress(x)?,
-            beyond_stroke: x < x_min || x > x_max,
         })
+    }
+
+    fn beyond_stroke(&self, x: f64) -> bool {
+        let (x_min, x_max) = self.crank.x_range();
+        x < x_min || x > x_max
+    }
+
+    /// The smallest |x| [m] at which |σ| reaches `sigma_ult` (∞ if it never does within the
+    /// model's range): σ grows with |x|, so one comparison per step watches the stress.
+    fn x_at_stress(&self, sigma_ult: f64) -> f64 {
+        let stress = |x: f64| self.suspension.stress(x).map_or(f64::INFINITY, f64::abs);
+        let (mut lo, mut hi) = (0.0, self.suspension.x_limit());
+        if stress(hi) < sigma_ult {
+            return f64::INFINITY;
+        }
+        for _ in 0..80 {
+            let mid = 0.5 * (lo + hi);
+            if stress(mid) < sigma_ult {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        hi
     }
 }
 
@@ -63,7 +81,15 @@ struct Outputs {
     f_spring: f64,
     u_beam: f64,
     sigma: f64,
-    beyond_stroke: bool,
+}
+
+/// What initialization fixes.
+#[derive(Debug, Clone, Copy)]
+struct Running {
+    mechanism: Mechanism,
+    integrator: DormandPrince<2>,
+    /// |x| [m] beyond which σ exceeds sigma_ult.
+    x_sigma: f64,
 }
 
 /// The CompliantMechanism model.
@@ -81,11 +107,15 @@ pub struct Plant {
     y: Vector2<f64>,
     tolerance: f64,
     /// Set when initialization ends.
-    mechanism: Option<Mechanism>,
-    integrator: Option<DormandPrince<2>>,
-    outputs: Outputs,
-    /// Whether the stress is beyond sigma_ult (one warning per excursion).
+    running: Option<Running>,
+    /// Outputs of the current state (None: to be computed when read).
+    outputs: Option<Outputs>,
+    /// Whether the stress is beyond sigma_ult / x beyond the stroke (one warning per excursion).
     overstressed: bool,
+    beyond_stroke: bool,
+    /// The last spring force evaluated, (x [m], k_NF(x) [N]): a step starts where the last one
+    /// ended, so its first stage needs no new evaluation.
+    spring_memo: (f64, f64),
     /// Work done by the integrator since instantiation.
     pub work: Work,
 }
@@ -96,38 +126,59 @@ impl Plant {
     }
 
     /// Integrator tolerances on the scale of the mechanism: |x| ~ a tenth of the beams' length.
-    fn integrator(&self, mech: &Mechanism) -> DormandPrince<2> {
+    fn integrator(tolerance: f64, mech: &Mechanism) -> DormandPrince<2> {
         let omega = (mech.suspension.linear_stiffness() / mech.m).sqrt();
         let x_scale = 0.1 * mech.suspension.n_series as f64 * mech.suspension.l;
         let v_scale = omega * x_scale;
         let tolerance = Tolerance {
-            relative: self.tolerance,
-            absolute: Vector2::new(self.tolerance * x_scale, self.tolerance * v_scale),
+            relative: tolerance,
+            absolute: Vector2::new(tolerance * x_scale, tolerance * v_scale),
         };
         DormandPrince::new(tolerance, 0.02 * std::f64::consts::TAU / omega)
     }
 
-    fn real_output(&self, vr: ValueReference, outputs: &Outputs) -> Option<f64> {
-        Some(match vr {
-            vr::x => self.y[0],
-            vr::v => self.y[1],
-            vr::theta => outputs.theta,
-            vr::F_spring => outputs.f_spring,
-            vr::u_beam => outputs.u_beam,
-            vr::sigma => outputs.sigma,
-            _ => return None,
+    /// Fixes the mechanism from the parameters (initialization ends, or a state is loaded).
+    fn start(&mut self) -> Result<Running, ModelError> {
+        let mechanism = Mechanism::build(&self.parameters)?;
+        Ok(Running {
+            mechanism,
+            integrator: Self::integrator(self.tolerance, &mechanism),
+            x_sigma: mechanism.x_at_stress(self.sigma_ult),
         })
     }
 
-    fn stress_check(&mut self, warnings: &mut Vec<String>, t: f64) {
-        let over = self.outputs.sigma.abs() > self.sigma_ult;
+    fn current_outputs(&mut self) -> Result<Outputs, ModelError> {
+        if let Some(o) = self.outputs {
+            return Ok(o);
+        }
+        let outputs = match &self.running {
+            Some(run) => run.mechanism.outputs(&self.y)?,
+            // In initialization mode the outputs follow the parameters as they are set.
+            None => return Ok(Mechanism::build(&self.parameters)?.outputs(&self.y)?),
+        };
+        self.outputs = Some(outputs);
+        Ok(outputs)
+    }
+
+    /// Watches the excursions that deserve a warning, once each.
+    fn watch(&mut self, run: &Running, t: f64, warnings: &mut Vec<String>) {
+        let x = self.y[0];
+        let over = x.abs() >= run.x_sigma;
         if over && !self.overstressed {
+            let sigma = run.mechanism.suspension.stress(x).unwrap_or(f64::NAN);
             warnings.push(format!(
-                "sigma = {:.4e} Pa exceeds sigma_ult = {:.4e} Pa at t = {t:e} s (x = {:.4e} m)",
-                self.outputs.sigma, self.sigma_ult, self.y[0]
+                "sigma = {sigma:.4e} Pa exceeds sigma_ult = {:.4e} Pa at t = {t:e} s (x = {x:.4e} m)",
+                self.sigma_ult
             ));
         }
         self.overstressed = over;
+        let beyond = run.mechanism.beyond_stroke(x);
+        if beyond && !self.beyond_stroke {
+            warnings.push(format!(
+                "x = {x:.4e} m is beyond the crank's stroke at t = {t:e} s: theta stays at its dead centre"
+            ));
+        }
+        self.beyond_stroke = beyond;
     }
 }
 
@@ -153,10 +204,11 @@ impl Model for Plant {
             f: start("F"),
             y: Vector2::new(x0, v0),
             tolerance: Self::DEFAULT_TOLERANCE,
-            mechanism: None,
-            integrator: None,
-            outputs: Outputs::default(),
+            running: None,
+            outputs: None,
             overstressed: false,
+            beyond_stroke: false,
+            spring_memo: (f64::NAN, f64::NAN),
             work: Work::default(),
         }
     }
@@ -194,18 +246,25 @@ impl Model for Plant {
             vr::x0 => return Ok(self.x0),
             vr::v0 => return Ok(self.v0),
             vr::sigma_ult => return Ok(self.sigma_ult),
+            vr::x => return Ok(self.y[0]),
+            vr::v => return Ok(self.y[1]),
             _ => {}
         }
         if let Some(p) = self.parameters.get_real(Self::table_name(vr)) {
             return Ok(p);
         }
-        let outputs = match &self.mechanism {
-            Some(_) => self.outputs,
-            // In initialization mode the outputs follow the parameters as they are set.
-            None => Mechanism::build(&self.parameters)?.outputs(&self.y)?,
-        };
-        self.real_output(vr, &outputs)
-            .ok_or_else(|| ModelError(format!("value reference {vr} is not a Real of this model")))
+        let o = self.current_outputs()?;
+        Ok(match vr {
+            vr::theta => o.theta,
+            vr::F_spring => o.f_spring,
+            vr::u_beam => o.u_beam,
+            vr::sigma => o.sigma,
+            _ => {
+                return Err(ModelError(format!(
+                    "value reference {vr} is not a Real of this model"
+                )));
+            }
+        })
     }
 
     fn set_integer(&mut self, vr: ValueReference, value: i32) -> Result<(), ModelError> {
@@ -230,55 +289,109 @@ impl Model for Plant {
     }
 
     fn exit_initialization(&mut self) -> Result<(), ModelError> {
-        let mech = Mechanism::build(&self.parameters)?;
+        let run = self.start()?;
         let y = Vector2::new(self.x0, self.v0);
-        let outputs = mech
+        let outputs = run
+            .mechanism
             .outputs(&y)
             .map_err(|e| ModelError(format!("initial state: {e}")))?;
-        self.integrator = Some(self.integrator(&mech));
-        self.mechanism = Some(mech);
         self.y = y;
-        self.outputs = outputs;
-        self.overstressed = false;
+        self.outputs = Some(outputs);
+        self.running = Some(run);
+        self.overstressed = y[0].abs() >= run.x_sigma;
+        self.beyond_stroke = run.mechanism.beyond_stroke(y[0]);
+        Ok(())
+    }
+
+    fn save(&self, w: &mut Writer) {
+        self.parameters.save(w);
+        for x in [
+            self.x0,
+            self.v0,
+            self.sigma_ult,
+            self.f,
+            self.y[0],
+            self.y[1],
+            self.tolerance,
+        ] {
+            w.f64(x);
+        }
+        w.bool(self.overstressed);
+        w.bool(self.beyond_stroke);
+        w.opt_f64(self.running.map(|run| run.integrator.h_next));
+    }
+
+    fn load(&mut self, r: &mut Reader) -> Result<(), ModelError> {
+        self.parameters.load(r)?;
+        for vr in [vr::x0, vr::v0, vr::sigma_ult, vr::F] {
+            let x = r.finite(Self::table_name(vr))?;
+            self.set_real(vr, x)?;
+        }
+        self.y = Vector2::new(r.finite("x")?, r.finite("v")?);
+        let tolerance = r.finite("tolerance")?;
+        if !(tolerance > 0.0 && tolerance < 1.0) {
+            return Err(ModelError(format!(
+                "FMU state holds the tolerance {tolerance}"
+            )));
+        }
+        self.tolerance = tolerance;
+        self.overstressed = r.bool("overstressed")?;
+        self.beyond_stroke = r.bool("beyond_stroke")?;
+        if let Some(h_next) = r.opt_f64("integrator step")? {
+            if !(h_next.is_finite() && h_next >= 0.0) {
+                return Err(ModelError(format!(
+                    "FMU state holds the integrator step {h_next}"
+                )));
+            }
+            let mut run = self.start()?;
+            run.integrator.h_next = h_next;
+            run.mechanism.outputs(&self.y)?;
+            self.running = Some(run);
+        }
         Ok(())
     }
 
     fn do_step(&mut self, t: f64, h: f64, warnings: &mut Vec<String>) -> Result<(), StepError> {
-        let (Some(mech), Some(integrator)) = (self.mechanism, self.integrator.as_mut()) else {
+        let Some(mut run) = self.running else {
             return Err(StepError::Error("the model is not initialized".into()));
         };
-        let f = self.f;
-        let rate = |_t: f64, y: &Vector2<f64>| mech.rate(f, y);
-        let result = integrator.integrate(rate, t, self.y, t + h, &mut self.work);
-        let (y, failure) = match result {
-            Ok(y) => (y, None),
+        let (f, mech) = (self.f, run.mechanism);
+        let memo = &mut self.spring_memo;
+        let rate = |_t: f64, y: &Vector2<f64>| -> Result<Vector2<f64>, PhysicsError> {
+            let spring = if y[0] == memo.0 {
+                memo.1
+            } else {
+                let s = mech.suspension.spring_force(y[0])?;
+                *memo = (y[0], s);
+                s
+            };
+            Ok(Vector2::new(y[1], (f - mech.c * y[1] - spring) / mech.m))
+        };
+        let result = run
+            .integrator
+            .integrate(rate, t, self.y, t + h, &mut self.work);
+        self.running = Some(run);
+        self.outputs = None;
+        match result {
+            Ok(y) => {
+                self.y = y;
+                self.watch(&run, t + h, warnings);
+                Ok(())
+            }
             Err(stopped) => {
-                let why = match stopped.reason {
+                self.y = stopped.y;
+                self.watch(&run, stopped.t, warnings);
+                let message = match stopped.reason {
                     StopReason::Refused(e) => e.to_string(),
                     StopReason::TooManySteps(n) => {
                         format!("{n} integration steps did not reach the end of the step")
                     }
                 };
-                (stopped.y, Some((stopped.t, why)))
+                Err(StepError::Discard {
+                    reached: stopped.t,
+                    message,
+                })
             }
-        };
-        let outputs = mech
-            .outputs(&y)
-            .map_err(|e| StepError::Error(e.to_string()))?;
-        let was_beyond = self.outputs.beyond_stroke;
-        self.y = y;
-        self.outputs = outputs;
-        let t_end = failure.as_ref().map_or(t + h, |(t_stop, _)| *t_stop);
-        if outputs.beyond_stroke && !was_beyond {
-            warnings.push(format!(
-                "x = {:.4e} m is beyond the crank's stroke at t = {t_end:e} s: theta stays at its dead centre",
-                y[0]
-            ));
-        }
-        self.stress_check(warnings, t_end);
-        match failure {
-            None => Ok(()),
-            Some((reached, message)) => Err(StepError::Discard { reached, message }),
         }
     }
 }
@@ -344,5 +457,63 @@ mod tests {
         };
         assert!(reached > t && reached < t + 1e-6);
         assert!(p.y.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn a_saved_state_continues_bit_for_bit() {
+        let mut p = initialized();
+        p.set_real(vr::F, 300e-6).unwrap();
+        let mut w = Vec::new();
+        for k in 0..50 {
+            p.do_step(k as f64 * 2e-8, 2e-8, &mut w).unwrap();
+        }
+        let bytes = crate::fmi2::bytes::frame(Plant::GUID, |out| p.save(out));
+        let mut copy = Plant::new();
+        let mut reader = crate::fmi2::bytes::unframe(Plant::GUID, &bytes).unwrap();
+        copy.load(&mut reader).unwrap();
+        reader.finished().unwrap();
+        for k in 50..150 {
+            let t = k as f64 * 2e-8;
+            p.do_step(t, 2e-8, &mut w).unwrap();
+            copy.do_step(t, 2e-8, &mut w).unwrap();
+        }
+        assert_eq!(p.y[0].to_bits(), copy.y[0].to_bits());
+        assert_eq!(p.y[1].to_bits(), copy.y[1].to_bits());
+        assert_eq!(
+            p.get_real(vr::sigma).unwrap().to_bits(),
+            copy.get_real(vr::sigma).unwrap().to_bits()
+        );
+    }
+
+    #[test]
+    fn the_stress_warning_comes_once_per_excursion() {
+        let mut p = Plant::new();
+        p.set_real(vr::c, 2e-5).unwrap(); // overdamped: one excursion
+        p.enter_initialization(Experiment {
+            tolerance: 1e-10,
+            start_time: 0.0,
+        })
+        .unwrap();
+        p.exit_initialization().unwrap();
+        let x_sigma = p.running.unwrap().x_sigma;
+        let sigma = |x: f64| p.running.unwrap().mechanism.suspension.stress(x).unwrap();
+        assert!((sigma(x_sigma) - p.sigma_ult).abs() < 1e-6 * p.sigma_ult);
+        let mut w = Vec::new();
+        let beyond = 1.2
+            * p.running
+                .unwrap()
+                .mechanism
+                .suspension
+                .spring_force(x_sigma)
+                .unwrap();
+        p.set_real(vr::F, beyond).unwrap();
+        for k in 0..400 {
+            p.do_step(k as f64 * 1e-7, 1e-7, &mut w).unwrap();
+        }
+        assert_eq!(
+            w.iter().filter(|m| m.contains("sigma_ult")).count(),
+            1,
+            "{w:?}"
+        );
     }
 }

@@ -441,6 +441,27 @@ impl ExternalReference {
         self.reference = r;
     }
 
+    /// Its complete state: (time of the latest sample, the sample, the last three jerk
+    /// differences, the jerk estimate).
+    pub fn parts(&self) -> (Option<f64>, Reference, [f64; 3], f64) {
+        (self.t, self.reference, self.differences, self.jerk)
+    }
+
+    /// Rebuilds it from [`parts`](Self::parts).
+    pub fn from_parts(
+        t: Option<f64>,
+        reference: Reference,
+        differences: [f64; 3],
+        jerk: f64,
+    ) -> Self {
+        ExternalReference {
+            t,
+            reference,
+            differences,
+            jerk,
+        }
+    }
+
     /// The latest sample (at the time of the last [`update`](Self::update)).
     pub fn latest(&self) -> Reference {
         self.reference

@@ -441,6 +441,189 @@ pub unsafe fn unsupported<M: Model>(
     unsafe { with::<M>(c, function, |i| i.unsupported(function, call)) }
 }
 
+/// What an `fmi2FMUstate` handed to the master points at: the framed state bytes.
+struct Snapshot {
+    alive: u64,
+    guid: &'static str,
+    bytes: Vec<u8>,
+}
+
+/// Marks a live snapshot.
+const SNAPSHOT_ALIVE: u64 = 0x464d_5573_6e61_7073;
+
+/// The live snapshot of model `M` behind `state`, if it is one.
+///
+/// # Safety
+/// `state` must be NULL or a pointer handed out by this FMU and not freed.
+unsafe fn snapshot<'a, M: Model>(state: fmi2FMUstate) -> Option<&'a mut Snapshot> {
+    // SAFETY: by contract NULL or one of our snapshots.
+    let s = unsafe { (state as *mut Snapshot).as_mut() }?;
+    (s.alive == SNAPSHOT_ALIVE && s.guid == M::GUID).then_some(s)
+}
+
+fn new_snapshot<M: Model>(bytes: Vec<u8>) -> fmi2FMUstate {
+    Box::into_raw(Box::new(Snapshot {
+        alive: SNAPSHOT_ALIVE,
+        guid: M::GUID,
+        bytes,
+    })) as fmi2FMUstate
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2GetFMUstate`.
+pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    let f = "fmi2GetFMUstate";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let Some(slot) = state.as_mut() else {
+                return null_argument(inst, f, "FMUstate");
+            };
+            let bytes = match inst.save_state() {
+                Ok(b) => b,
+                Err(status) => return status,
+            };
+            if slot.is_null() {
+                *slot = new_snapshot::<M>(bytes);
+            } else if let Some(existing) = snapshot::<M>(*slot) {
+                existing.bytes = bytes;
+            } else {
+                return inst.error(&format!(
+                    "{f}: *FMUstate is neither NULL nor a state of this FMU"
+                ));
+            }
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SetFMUstate`.
+pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    let f = "fmi2SetFMUstate";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match snapshot::<M>(state) {
+            Some(s) => inst.restore_state(f, &s.bytes),
+            None => inst.error(&format!("{f}: FMUstate is NULL or not a state of this FMU")),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2FreeFMUstate`.
+pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    let f = "fmi2FreeFMUstate";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            if let Err(status) = inst.allow_state_call(f) {
+                return status;
+            }
+            let Some(slot) = state.as_mut() else {
+                return null_argument(inst, f, "FMUstate");
+            };
+            if slot.is_null() {
+                return Status::Ok;
+            }
+            let Some(s) = snapshot::<M>(*slot) else {
+                return inst.error(&format!("{f}: *FMUstate is not a state of this FMU"));
+            };
+            s.alive = 0;
+            drop(Box::from_raw(*slot as *mut Snapshot));
+            *slot = std::ptr::null_mut();
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SerializedFMUstateSize`.
+pub unsafe fn serialized_size<M: Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    let f = "fmi2SerializedFMUstateSize";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            if let Err(status) = inst.allow_state_call(f) {
+                return status;
+            }
+            match (snapshot::<M>(state), size.as_mut()) {
+                (Some(s), Some(out)) => {
+                    *out = s.bytes.len();
+                    Status::Ok
+                }
+                _ => inst.error(&format!("{f}: FMUstate or size is NULL or foreign")),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2SerializeFMUstate`.
+pub unsafe fn serialize<M: Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    out: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    let f = "fmi2SerializeFMUstate";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            if let Err(status) = inst.allow_state_call(f) {
+                return status;
+            }
+            let Some(s) = snapshot::<M>(state) else {
+                return inst.error(&format!("{f}: FMUstate is NULL or not a state of this FMU"));
+            };
+            if size < s.bytes.len() {
+                return inst.error(&format!(
+                    "{f}: size = {size}, but the state needs {} bytes",
+                    s.bytes.len()
+                ));
+            }
+            let Some(target) = slice_mut(out.cast::<u8>(), s.bytes.len()) else {
+                return null_argument(inst, f, "serializedState");
+            };
+            target.copy_from_slice(&s.bytes);
+            Status::Ok
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2DeSerializeFMUstate`.
+pub unsafe fn deserialize<M: Model>(
+    c: fmi2Component,
+    serialized: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    let f = "fmi2DeSerializeFMUstate";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let (Some(bytes), Some(slot)) = (slice(serialized.cast::<u8>(), size), state.as_mut())
+            else {
+                return null_argument(inst, f, "serializedState or FMUstate");
+            };
+            let status = inst.check_state(f, bytes);
+            if status != Status::Ok {
+                return status;
+            }
+            match snapshot::<M>(*slot) {
+                Some(existing) => existing.bytes = bytes.to_vec(),
+                None => *slot = new_snapshot::<M>(bytes.to_vec()),
+            }
+            Status::Ok
+        })
+    }
+}
+
 fn status_kind(s: fmi2StatusKind) -> Option<StatusKind> {
     [
         (fmi2StatusKind_fmi2DoStepStatus, StatusKind::DoStepStatus),
@@ -648,24 +831,24 @@ macro_rules! export_fmi2 {
             /// # Safety
             /// FMI 2.0 contract.
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, _s: *mut fmi2FMUstate) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2GetFMUstate", Call::FmuState) }
+            pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
+                unsafe { abi::get_fmu_state::<M>(c, s) }
             }
             const _: fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
 
             /// # Safety
             /// FMI 2.0 contract.
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, _s: fmi2FMUstate) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2SetFMUstate", Call::FmuState) }
+            pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status {
+                unsafe { abi::set_fmu_state::<M>(c, s) }
             }
             const _: fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
 
             /// # Safety
             /// FMI 2.0 contract.
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, _s: *mut fmi2FMUstate) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2FreeFMUstate", Call::FmuState) }
+            pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
+                unsafe { abi::free_fmu_state::<M>(c, s) }
             }
             const _: fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
 
@@ -674,10 +857,10 @@ macro_rules! export_fmi2 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
                 c: fmi2Component,
-                _s: fmi2FMUstate,
-                _size: *mut usize,
+                s: fmi2FMUstate,
+                size: *mut usize,
             ) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2SerializedFMUstateSize", Call::FmuState) }
+                unsafe { abi::serialized_size::<M>(c, s, size) }
             }
             const _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
 
@@ -686,11 +869,11 @@ macro_rules! export_fmi2 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 c: fmi2Component,
-                _s: fmi2FMUstate,
-                _bytes: *mut fmi2Byte,
-                _size: usize,
+                s: fmi2FMUstate,
+                bytes: *mut fmi2Byte,
+                size: usize,
             ) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2SerializeFMUstate", Call::FmuState) }
+                unsafe { abi::serialize::<M>(c, s, bytes, size) }
             }
             const _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
 
@@ -699,11 +882,11 @@ macro_rules! export_fmi2 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
                 c: fmi2Component,
-                _bytes: *const fmi2Byte,
-                _size: usize,
-                _s: *mut fmi2FMUstate,
+                bytes: *const fmi2Byte,
+                size: usize,
+                s: *mut fmi2FMUstate,
             ) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2DeSerializeFMUstate", Call::FmuState) }
+                unsafe { abi::deserialize::<M>(c, bytes, size, s) }
             }
             const _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
 

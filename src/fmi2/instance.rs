@@ -2,10 +2,11 @@
 //! function is a method here, in safe Rust, that checks the call against the state machine,
 //! forwards to the model and turns its `Result` into a status and a log line.
 
+use super::bytes::{self, Reader};
 use super::logger::{Level, Logger};
 use super::state::{Call, State};
 use super::variables::{self, SetPhase, ValueReference, Variable};
-use super::{Experiment, Model, StepError};
+use super::{Experiment, Model, ModelError, StepError};
 
 /// `fmi2Status`, as the layer returns it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -432,6 +433,80 @@ impl<M: Model> Instance<M> {
                 self.refuse(format!("{f}: step from {t:e} s failed: {message}"))
             }
         }
+    }
+
+    /// The instance's complete state as framed, versioned bytes.
+    pub fn save_state(&mut self) -> Result<Vec<u8>, Status> {
+        self.check(Call::FmuState, "fmi2GetFMUstate")?;
+        Ok(self.state_bytes())
+    }
+
+    fn state_bytes(&self) -> Vec<u8> {
+        bytes::frame(M::GUID, |w| {
+            w.u32(self.state.code());
+            w.f64(self.time);
+            w.opt_f64(self.stop_time);
+            w.opt_f64(self.tolerance);
+            self.model.save(w);
+        })
+    }
+
+    /// Decodes state bytes without touching the instance.
+    fn decode(bytes: &[u8]) -> Result<(State, f64, Option<f64>, Option<f64>, M), ModelError> {
+        let mut r: Reader = bytes::unframe(M::GUID, bytes)?;
+        let code = r.u32("life-cycle state")?;
+        let state = State::from_code(code).ok_or_else(|| {
+            ModelError(format!(
+                "FMU state holds an unknown life-cycle state {code}"
+            ))
+        })?;
+        let time = r.finite("time")?;
+        let stop_time = r.opt_f64("stop time")?;
+        let tolerance = r.opt_f64("tolerance")?;
+        let mut model = M::new();
+        model.load(&mut r)?;
+        r.finished()?;
+        Ok((state, time, stop_time, tolerance, model))
+    }
+
+    /// Restores the instance from state bytes; on any error it stays as it was.
+    pub fn restore_state(&mut self, function: &str, bytes: &[u8]) -> Status {
+        if let Err(s) = self.check(Call::FmuState, function) {
+            return s;
+        }
+        match Self::decode(bytes) {
+            Ok((state, time, stop_time, tolerance, model)) => {
+                self.state = state;
+                self.time = time;
+                self.stop_time = stop_time;
+                self.tolerance = tolerance;
+                self.model = model;
+                Status::Ok
+            }
+            Err(e) => self.refuse(format!("{function}: {e}; the instance keeps its state")),
+        }
+    }
+
+    /// Whether `bytes` are a complete, intact FMU state of model `M` (what
+    /// `fmi2DeSerializeFMUstate` checks; also the entry point of the state fuzzer).
+    pub fn validate_state(bytes: &[u8]) -> Result<(), ModelError> {
+        Self::decode(bytes).map(|_| ())
+    }
+
+    /// Checks state bytes (for `fmi2DeSerializeFMUstate`) without applying them.
+    pub fn check_state(&self, function: &str, bytes: &[u8]) -> Status {
+        if let Err(s) = self.check(Call::FmuState, function) {
+            return s;
+        }
+        match Self::decode(bytes) {
+            Ok(_) => Status::Ok,
+            Err(e) => self.refuse(format!("{function}: {e}")),
+        }
+    }
+
+    /// Checks that an FMU-state function may be called now.
+    pub fn allow_state_call(&self, function: &str) -> Result<(), Status> {
+        self.check(Call::FmuState, function)
     }
 
     pub fn real_status(&self, kind: StatusKind) -> Result<f64, Status> {

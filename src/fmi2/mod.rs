@@ -8,6 +8,7 @@
 //! panic firewall ([`abi`]).
 
 pub mod abi;
+pub mod bytes;
 pub mod instance;
 pub mod logger;
 pub mod state;
@@ -108,6 +109,14 @@ pub trait Model: Sized + Send + 'static {
     /// `fmi2ExitInitializationMode`: check the parameters as a whole and make every output
     /// valid. On error the model must be unchanged.
     fn exit_initialization(&mut self) -> Result<(), ModelError>;
+
+    /// Writes the model's complete state: everything [`load`](Model::load) needs for the model
+    /// to continue bit for bit as this one would (pointer-free; see [`bytes`]).
+    fn save(&self, out: &mut bytes::Writer);
+
+    /// Restores a state written by [`save`](Model::save) into a model fresh from
+    /// [`new`](Model::new). The caller discards the model if this fails.
+    fn load(&mut self, input: &mut bytes::Reader) -> Result<(), ModelError>;
 
     /// Advance from `t` [s] by `h` [s] (> 0) with the inputs held. Warnings that do not stop
     /// the step (a stress limit, say) go to `warnings`.

@@ -22,6 +22,26 @@ impl State {
     const fn bit(self) -> u8 {
         1 << self as u8
     }
+
+    /// The states an FMU state can be saved in, in the order of their code in the bytes.
+    const SAVABLE: [State; 6] = [
+        State::Instantiated,
+        State::InitializationMode,
+        State::StepComplete,
+        State::StepFailed,
+        State::Terminated,
+        State::Error,
+    ];
+
+    /// Code of a state in a saved FMU state.
+    pub fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The state with this code, if an FMU state can hold it.
+    pub fn from_code(code: u32) -> Option<State> {
+        State::SAVABLE.into_iter().find(|s| s.code() == code)
+    }
 }
 
 impl fmt::Display for State {

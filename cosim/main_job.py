@@ -1,0 +1,191 @@
+"""The main job: runs the paper's two cases through the reference master and writes the results.
+
+    python -m cosim.main_job [--out results] [--cases cases/case1.json cases/case2.json]
+
+Per case, under results/<case>/: signals.csv (every signal of both FMUs, SI units) and the plots
+crank.png, shuttle.png, errors.png, force.png, stress.png. Under results/: the paper's
+load-deflection figures read from the plant FMU (fig7_cantilever.png/.csv: one cantilever, P vs δy
+and p vs u; fig11_suspension.png/.csv: the whole suspension, F vs X; exact, fit and linear), and
+summary.md with the table printed at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from . import plots
+from .master import (
+    CONTROLLER_FMU,
+    PLANT_FMU,
+    ROOT,
+    Result,
+    load_case,
+    max_abs_e_theta_deg,
+    run_case,
+    static_curve,
+)
+
+MARGIN_DEG = 15.0  # the angle error is judged where the reference is this far from a dead centre
+CASES = (ROOT / "cases" / "case1.json", ROOT / "cases" / "case2.json")
+
+
+def sigma_ult_of(case: dict, plant_fmu) -> float:
+    """sigma_ult from the case, else the plant's start value."""
+    if "sigma_ult" in case.get("plant", {}):
+        return float(case["plant"]["sigma_ult"])
+    from fmpy import read_model_description
+
+    md = read_model_description(str(plant_fmu))
+    var = next(v for v in md.modelVariables if v.name == "sigma_ult")
+    return float(var.start)
+
+
+def progress_printer(name: str):
+    """A progress callback printing one line every 10 % of the steps."""
+    state = {"decile": 0, "t0": time.perf_counter()}
+
+    def progress(k: int, n: int, t: float) -> None:
+        decile = (10 * k) // n
+        if decile > state["decile"]:
+            state["decile"] = decile
+            print(f"  {name}: {10 * decile:3d} %  (t = {t * 1e6:7.2f} us, "
+                  f"{time.perf_counter() - state['t0']:.2f} s)", flush=True)
+
+    return progress
+
+
+def summary_row(r: Result, sigma_ult: float) -> dict:
+    p = r.plant
+    return {
+        "case": r.name,
+        "status": r.status,
+        "peak deflection [um]": float(np.max(np.abs(p["x"]))) * 1e6,
+        "peak u_beam": float(np.max(np.abs(p["u_beam"]))),
+        f"max abs e_theta [deg] (>= {MARGIN_DEG:g} deg from dead centres)": max_abs_e_theta_deg(r, MARGIN_DEG),
+        "max stress [MPa]": float(np.max(np.abs(p["sigma"]))) / 1e6,
+        "sigma_ult [MPa]": sigma_ult / 1e6,
+        "wall time [s]": r.wall_time,
+        "FMU calls [s]": r.fmu_time,
+        "Python [s]": r.python_time,
+        "steps": r.steps,
+    }
+
+
+FORMATS = {
+    "peak deflection [um]": "{:.3f}",
+    "peak u_beam": "{:.4f}",
+    "max stress [MPa]": "{:.1f}",
+    "sigma_ult [MPa]": "{:.0f}",
+    "wall time [s]": "{:.3f}",
+    "FMU calls [s]": "{:.3f}",
+    "Python [s]": "{:.3f}",
+}
+
+
+def format_table(rows: list[dict]) -> list[str]:
+    """Markdown table lines."""
+    keys = list(rows[0])
+
+    def fmt(k, v):
+        if isinstance(v, float):
+            return FORMATS.get(k, "{:.2e}" if abs(v) < 1e-2 else "{:.4f}").format(v)
+        return str(v)
+
+    cells = [[fmt(k, row[k]) for k in keys] for row in rows]
+    widths = [max(len(k), *(len(c[i]) for c in cells)) for i, k in enumerate(keys)]
+    line = lambda vals: "| " + " | ".join(v.ljust(w) for v, w in zip(vals, widths)) + " |"  # noqa: E731
+    return [line(keys), "|" + "|".join("-" * (w + 2) for w in widths) + "|", *(line(c) for c in cells)]
+
+
+def load_deflection_figures(out: pathlib.Path, plant_fmu, case: dict) -> list[str]:
+    """Fig. 7 and Fig. 11 from the plant FMU (initialization mode, x0 swept) with the case's plant
+    parameters; writes PNG + CSV, returns markdown lines checking the cases' peaks."""
+    params = {k: v for k, v in case.get("plant", {}).items() if k not in ("stiffness_model", "x0", "v0")}
+    probe = static_curve(plant_fmu, [0.0], 1, params)
+    L, n_series = probe.L, probe.n_series
+    u = np.linspace(0.0, 0.89, 179)  # below the fit's range limit (u <= 0.90; pole at 0.9201)
+    X = u * n_series * L
+    curves = [static_curve(plant_fmu, X, m, params) for m in (1, 2, 3)]
+
+    head = "u [1],delta_y [m]," + ",".join(f"P_{n} [N]" for n in ("exact", "fit", "linear")) + "," + \
+        ",".join(f"p_{n} [1]" for n in ("exact", "fit", "linear"))
+    cols = [curves[0].u, curves[0].delta_y] + [c.P for c in curves] + [c.p for c in curves]
+    np.savetxt(out / "fig7_cantilever.csv", np.column_stack(cols), delimiter=",", header=head,
+               comments="", fmt="%.12g")
+    head = "X [m],u [1]," + ",".join(f"F_{n} [N]" for n in ("exact", "fit", "linear"))
+    cols = [curves[0].X, curves[0].u] + [c.F for c in curves]
+    np.savetxt(out / "fig11_suspension.csv", np.column_stack(cols), delimiter=",", header=head,
+               comments="", fmt="%.12g")
+    plots.fig7(curves, out / "fig7_cantilever.png")
+    plots.fig11(curves, out / "fig11_suspension.png",
+                marks={"Case I peak 37.72 µm": 37.72e-6, "Case II peak 179.5 µm": 179.5e-6})
+
+    lines = ["| X [um] | u | exact [uN] | fit [uN] | linear [uN] |", "|---|---|---|---|---|"]
+    peaks = [37.72e-6, 70e-6, 179.5e-6, 190e-6]
+    at = [static_curve(plant_fmu, peaks, m, params) for m in (1, 2, 3)]
+    for i, x in enumerate(peaks):
+        lines.append(f"| {x * 1e6:.2f} | {at[0].u[i]:.4f} | " + " | ".join(f"{c.F[i] * 1e6:.2f}" for c in at) + " |")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cosim.main_job", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=str(ROOT / "results"), help="output directory (default: results/)")
+    ap.add_argument("--cases", nargs="+", default=[str(c) for c in CASES], help="case JSON files")
+    ap.add_argument("--plant", default=str(PLANT_FMU))
+    ap.add_argument("--controller", default=str(CONTROLLER_FMU))
+    args = ap.parse_args(argv)
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    rows, failed = [], False
+    for path in args.cases:
+        case = load_case(path)
+        name = case["name"]
+        print(f"{name}: {case.get('description', '')[:100]}...", flush=True)
+        r = run_case(case, args.plant, args.controller, progress=progress_printer(name))
+        print("  " + r.summary(), flush=True)
+        failed |= not r.ok
+        d = out / name
+        r.to_csv(d / "signals.csv")
+        sigma_ult = sigma_ult_of(case, args.plant)
+        plots.case_plots(r, d, sigma_ult, MARGIN_DEG)
+        rows.append(summary_row(r, sigma_ult))
+
+    print("load-deflection figures from the plant FMU ...", flush=True)
+    check = load_deflection_figures(out, args.plant, load_case(args.cases[0]))
+
+    table = format_table(rows)
+    print()
+    print("\n".join(table))
+    md = [
+        "# Closed-loop results",
+        "",
+        "Reference master `cosim.master` on fmpy, plant CompliantMechanism + FeedbackLinearizingController,",
+        "communication step and stop time from each case file. The crank-angle error is the maximum of",
+        f"|theta_ref - theta| over the samples whose reference is at least {MARGIN_DEG:g} deg from a dead centre.",
+        "",
+        *table,
+        "",
+        "## Suspension force at the cases' peaks and elastic limits (plant FMU, initialization mode)",
+        "",
+        *check,
+        "",
+        "Figures: `fig7_cantilever.png`, `fig11_suspension.png` (data in the CSV files beside them);",
+        "per case: `<case>/crank.png`, `shuttle.png`, `errors.png`, `force.png`, `stress.png`, `signals.csv`.",
+        "",
+    ]
+    (out / "summary.md").write_text("\n".join(md), encoding="utf-8")
+    print(f"\nwrote {out}/summary.md, {out}/fig7_cantilever.png, {out}/fig11_suspension.png and "
+          f"{', '.join(r['case'] for r in rows)} results")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

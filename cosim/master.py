@@ -1,0 +1,731 @@
+"""Reference co-simulation master for the two FMUs of the product (FMI 2.0 Co-Simulation, fmpy's
+``FMU2Slave``): the plant ``CompliantMechanism`` and the ``FeedbackLinearizingController``.
+
+Coupling (the controller's F depends directly on its inputs x and v, the plant's outputs do not
+depend on F):
+
+    initialization mode:  plant x, v -> controller x, v;  controller F -> plant F
+    each step k:          t_k = t0 + k h (steps are counted, never summed)
+                          read plant outputs at t_k, set controller x, v (and x_ref_in, v_ref_in,
+                          a_ref_in in the external-reference mode), read controller outputs,
+                          set plant F, fmi2DoStep(t_k, h) on the plant, then on the controller.
+
+Every output of both FMUs is recorded at every communication point t_0 .. t_N (N + 1 samples) in SI
+units. A step that returns fmi2Discard or fmi2Error ends the run cleanly: the result keeps the
+samples up to the last completed communication point, the status, the time reached and the
+FMU's log lines.
+
+Library use:  ``run_case(case, plant_fmu, controller_fmu, overrides=None, ...) -> Result``.
+Command line: ``python -m cosim.master cases/case1.json --csv out.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import atexit
+import copy
+import ctypes
+import json
+import math
+import pathlib
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2LastSuccessfulTime,
+    fmi2Real,
+    fmi2ValueReference,
+)
+import fmpy
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+PLANT_FMU = ROOT / "dist" / "CompliantMechanism.fmu"
+CONTROLLER_FMU = ROOT / "dist" / "FeedbackLinearizingController.fmu"
+
+#: Outputs of the plant, recorded every step (SI units).
+PLANT_OUTPUTS = ("x", "v", "theta", "F_spring", "u_beam", "sigma")
+#: Outputs of the controller, recorded every step (SI units).
+CONTROLLER_OUTPUTS = ("F", "x_ref", "v_ref", "a_ref", "theta_ref", "theta", "e_x", "e_theta")
+#: Units of the recorded signals (for CSV headers and plots).
+UNITS = {
+    "x": "m", "v": "m/s", "theta": "rad", "F_spring": "N", "u_beam": "1", "sigma": "Pa",
+    "F": "N", "x_ref": "m", "v_ref": "m/s", "a_ref": "m/s2", "theta_ref": "rad",
+    "e_x": "m", "e_theta": "rad",
+}
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+ReferenceFn = Callable[[float], "tuple[float, float, float]"]
+Progress = Callable[[int, int, float], None]
+
+
+# --------------------------------------------------------------------------------------------
+# FMU handling
+# --------------------------------------------------------------------------------------------
+
+_UNPACKED: dict[tuple[str, int, int], str] = {}
+_TEMP_DIRS: list[str] = []
+
+
+def _cleanup() -> None:
+    for d in _TEMP_DIRS:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+atexit.register(_cleanup)
+
+
+def unpacked(fmu: str | pathlib.Path) -> str:
+    """The directory the FMU is extracted to (once per process and FMU file version)."""
+    path = pathlib.Path(fmu).resolve()
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _UNPACKED:
+        d = tempfile.mkdtemp(prefix=f"cosim_{path.stem}_")
+        _TEMP_DIRS.append(d)
+        extract(str(path), d)
+        _UNPACKED[key] = d
+    return _UNPACKED[key]
+
+
+@dataclass
+class LogRecord:
+    """One line an FMU sent to the logger callback."""
+
+    instance: str
+    status: int
+    category: str
+    message: str
+
+    @property
+    def label(self) -> str:
+        return STATUS[self.status] if 0 <= self.status < len(STATUS) else str(self.status)
+
+    def __str__(self) -> str:
+        return f"[{self.instance}] {self.label} ({self.category}): {self.message}"
+
+
+def make_callbacks(sink: list[LogRecord], echo: bool = False) -> fmi2CallbackFunctions:
+    """fmi2CallbackFunctions whose logger appends every message to `sink` (and prints it when
+    `echo`). fmpy's native proxy formats the variadic message before it reaches Python. The
+    returned structure holds the Python callbacks: keep it alive as long as the instance."""
+
+    def log(env, instance, status, category, message):  # noqa: ARG001 (C signature)
+        rec = LogRecord(
+            instance=(instance or b"").decode("utf-8", "replace"),
+            status=int(status),
+            category=(category or b"").decode("utf-8", "replace"),
+            message=(message or b"").decode("utf-8", "replace"),
+        )
+        sink.append(rec)
+        if echo:
+            print(rec, file=sys.stderr)
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(callbacks))
+    except Exception:  # pragma: no cover - the proxy ships with fmpy's wheels
+        pass
+    return callbacks
+
+
+class Slave:
+    """One instantiated Co-Simulation FMU, with variables addressed by name.
+
+    ``set(name, value)`` resolves the name to its value reference and type in the model description
+    and calls setReal / setInteger (Integer and Enumeration; an Enumeration also accepts an item
+    name) / setBoolean / setString. ``reader(names)`` and ``writer(names)`` give fast accessors
+    for the stepping loop on preallocated ctypes arrays."""
+
+    def __init__(
+        self,
+        fmu: str | pathlib.Path,
+        instance_name: str,
+        log: list[LogRecord] | None = None,
+        logging_on: bool = False,
+        echo: bool = False,
+    ):
+        self.path = str(fmu)
+        self.md = read_model_description(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.log = log if log is not None else []
+        self.instance_name = instance_name
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=unpacked(self.path),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self.callbacks = make_callbacks(self.log, echo)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
+        self.freed = False
+
+    # -- variables ---------------------------------------------------------------------------
+    def variable(self, name: str):
+        try:
+            return self.variables[name]
+        except KeyError:
+            known = ", ".join(sorted(self.variables))
+            raise KeyError(f"{self.md.modelName} has no variable '{name}' (it has: {known})") from None
+
+    def _enum_value(self, var, value) -> int:
+        if isinstance(value, str):
+            items = var.declaredType.items if var.declaredType is not None else []
+            for item in items:
+                if item.name == value:
+                    return int(item.value)
+            names = ", ".join(f"{i.name}={i.value}" for i in items)
+            raise ValueError(f"'{value}' is not an item of {var.name} ({names})")
+        return int(value)
+
+    def set(self, name: str, value) -> None:
+        """Sets one variable by name, by its type in the model description."""
+        var = self.variable(name)
+        vr = [var.valueReference]
+        if var.type == "Real":
+            self.fmu.setReal(vr, [float(value)])
+        elif var.type == "Integer":
+            if isinstance(value, bool) or int(value) != value:
+                raise ValueError(f"{name} is an Integer, got {value!r}")
+            self.fmu.setInteger(vr, [int(value)])
+        elif var.type == "Enumeration":
+            self.fmu.setInteger(vr, [self._enum_value(var, value)])
+        elif var.type == "Boolean":
+            if not isinstance(value, (bool, int)) or value not in (0, 1):
+                raise ValueError(f"{name} is a Boolean, got {value!r}")
+            self.fmu.setBoolean(vr, [bool(value)])
+        elif var.type == "String":
+            self.fmu.setString(vr, [str(value)])
+        else:  # pragma: no cover - FMI 2.0 has no other types
+            raise TypeError(f"{name}: unsupported type {var.type}")
+
+    def set_all(self, values: Mapping[str, object]) -> None:
+        for name, value in values.items():
+            self.set(name, value)
+
+    def get(self, name: str):
+        """Reads one variable by name (Enumeration as int, Boolean as bool, String as str)."""
+        var = self.variable(name)
+        vr = [var.valueReference]
+        if var.type == "Real":
+            return self.fmu.getReal(vr)[0]
+        if var.type in ("Integer", "Enumeration"):
+            return self.fmu.getInteger(vr)[0]
+        if var.type == "Boolean":
+            return bool(self.fmu.getBoolean(vr)[0])
+        return self.fmu.getString(vr)[0].decode("utf-8")
+
+    def real_vrs(self, names: Iterable[str]):
+        names = list(names)
+        for n in names:
+            if self.variable(n).type != "Real":
+                raise TypeError(f"{n} is not a Real")
+        return (fmi2ValueReference * len(names))(*[self.variables[n].valueReference for n in names])
+
+    def reader(self, names: Iterable[str]) -> tuple[Callable[[], None], np.ndarray]:
+        """A function that reads the Reals `names` into the returned numpy view (no allocation)."""
+        vrs = self.real_vrs(names)
+        n = len(vrs)
+        buf = (fmi2Real * n)()
+        get, comp = self.fmu.fmi2GetReal, self.fmu.component
+
+        def read() -> None:
+            get(comp, vrs, n, buf)
+
+        return read, np.ctypeslib.as_array(buf)
+
+    def writer(self, names: Iterable[str]) -> tuple[Callable[[], None], ctypes.Array]:
+        """A function that writes the Reals `names` from the returned ctypes array."""
+        vrs = self.real_vrs(names)
+        n = len(vrs)
+        buf = (fmi2Real * n)()
+        set_, comp = self.fmu.fmi2SetReal, self.fmu.component
+
+        def write() -> None:
+            set_(comp, vrs, n, buf)
+
+        return write, buf
+
+    # -- life cycle --------------------------------------------------------------------------
+    def do_step(self, t: float, h: float) -> int:
+        """fmi2DoStep; returns the status (OK or Warning); raises FMICallException beyond."""
+        return self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
+
+    def last_successful_time(self) -> float | None:
+        value = fmi2Real()
+        try:
+            self.fmu.fmi2GetRealStatus(self.fmu.component, fmi2LastSuccessfulTime, ctypes.byref(value))
+        except FMICallException:
+            return None
+        return value.value
+
+    def free(self) -> None:
+        if not self.freed:
+            self.freed = True
+            self.fmu.freeInstance()
+
+    def errors(self, min_status: int = 2) -> list[LogRecord]:
+        return [r for r in self.log if r.status >= min_status]
+
+
+# --------------------------------------------------------------------------------------------
+# Cases
+# --------------------------------------------------------------------------------------------
+
+
+def load_case(case: dict | str | pathlib.Path) -> dict:
+    """A case as a dict: either given, or read from a JSON file (its `name` defaults to the stem)."""
+    if isinstance(case, dict):
+        out = copy.deepcopy(case)
+        out.setdefault("name", "case")
+        return out
+    path = pathlib.Path(case)
+    with open(path, encoding="utf-8") as f:
+        out = json.load(f)
+    out.setdefault("name", path.stem)
+    return out
+
+
+def merge(case: dict, overrides: Mapping | None) -> dict:
+    """`case` with `overrides` applied: keys `plant` and `controller` (name -> value) update the
+    FMU's parameters, `both` updates both (e.g. mechanism parameters), any other key replaces the
+    case's own (e.g. `step_size`)."""
+    out = copy.deepcopy(case)
+    out.setdefault("plant", {})
+    out.setdefault("controller", {})
+    for key, value in (overrides or {}).items():
+        if key in ("plant", "controller"):
+            out[key].update(value)
+        elif key == "both":
+            out["plant"].update(value)
+            out["controller"].update(value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Result
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Result:
+    """Signals of one closed-loop run, sampled at the communication points t_0 .. t_n."""
+
+    name: str
+    case: dict
+    time: np.ndarray
+    plant: dict[str, np.ndarray]
+    controller: dict[str, np.ndarray]
+    step_size: float
+    steps: int  # completed communication steps
+    steps_planned: int
+    status: str  # "OK" or the worst fmi2Status that ended the run ("Discard", "Error", ...)
+    t_end: float  # time the FMUs reached (the last successful time after a failed step)
+    message: str
+    wall_time: float  # whole run_case, instantiation to free [s]
+    loop_time: float  # the stepping loop [s]
+    fmu_time: float  # inside FMI calls (including ctypes marshalling) during the loop [s]
+    warnings: int  # steps that returned fmi2Warning
+    log: list[LogRecord] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("OK", "Warning")
+
+    @property
+    def python_time(self) -> float:
+        """Time in the loop spent in Python (bookkeeping, recording) rather than in the FMUs [s]."""
+        return self.loop_time - self.fmu_time
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """All signals under the names `time`, `plant.<name>`, `controller.<name>`."""
+        cols = {"time": self.time}
+        cols.update({f"plant.{k}": v for k, v in self.plant.items()})
+        cols.update({f"controller.{k}": v for k, v in self.controller.items()})
+        return cols
+
+    def to_csv(self, path: str | pathlib.Path) -> None:
+        """Writes every signal, SI units, one row per communication point."""
+        cols = self.columns()
+        header = ",".join(
+            f"{k} [{UNITS.get(k.split('.')[-1], 's')}]" for k in cols
+        )
+        data = np.column_stack(list(cols.values()))
+        path = pathlib.Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savetxt(path, data, delimiter=",", header=header, comments="", fmt="%.17g")
+
+    def summary(self) -> str:
+        return (
+            f"{self.name}: {self.status} at t = {self.t_end:.6g} s after {self.steps}/{self.steps_planned} "
+            f"steps of {self.step_size:g} s; wall {self.wall_time:.3f} s (loop {self.loop_time:.3f} s: "
+            f"FMU calls {self.fmu_time:.3f} s, Python {self.python_time:.3f} s)"
+            + (f"; {self.message}" if self.message else "")
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# The master
+# --------------------------------------------------------------------------------------------
+
+
+def _steps(t0: float, stop: float, h: float) -> int:
+    if not (h > 0 and math.isfinite(h)):
+        raise ValueError(f"step_size = {h} must be positive and finite")
+    n = int(round((stop - t0) / h))
+    if n < 1 or abs(t0 + n * h - stop) > 1e-6 * h:
+        raise ValueError(f"stop_time - start_time = {stop - t0:g} s is not a whole number of steps of {h:g} s")
+    return n
+
+
+def run_case(
+    case: dict | str | pathlib.Path,
+    plant_fmu: str | pathlib.Path = PLANT_FMU,
+    controller_fmu: str | pathlib.Path = CONTROLLER_FMU,
+    overrides: Mapping | None = None,
+    step_size: float | None = None,
+    stop_time: float | None = None,
+    progress: Progress | None = None,
+    reference_fn: ReferenceFn | None = None,
+    echo_log: bool = False,
+) -> Result:
+    """Runs the closed loop of one case and returns every signal.
+
+    case: dict or JSON path with `plant`, `controller` (variable name -> value), `step_size`,
+        `stop_time`, optionally `start_time` (default 0), `tolerance` (for the plant's integrator,
+        passed to fmi2SetupExperiment; default: the FMU's own) and `name`.
+    overrides: applied on top of the case (see `merge`).
+    step_size, stop_time: override the case's.
+    progress(k, n, t): called about every 1 % of the steps and at the end.
+    reference_fn(t) -> (x_ref, v_ref, a_ref): the external reference, set as x_ref_in, v_ref_in,
+        a_ref_in at every communication point (use it with the controller's `reference` = 2).
+    """
+    t_wall = time.perf_counter()
+    spec = merge(load_case(case), overrides)
+    h = float(step_size if step_size is not None else spec["step_size"])
+    t0 = float(spec.get("start_time", 0.0))
+    stop = float(stop_time if stop_time is not None else spec["stop_time"])
+    n = _steps(t0, stop, h)
+    tolerance = spec.get("tolerance")
+
+    log: list[LogRecord] = []
+    plant = controller = None
+    n_p, n_c = len(PLANT_OUTPUTS), len(CONTROLLER_OUTPUTS)
+    rec_p = np.full((n + 1, n_p), np.nan)
+    rec_c = np.full((n + 1, n_c), np.nan)
+    status, message, t_end, done, warnings = "OK", "", t0, 0, 0
+    fmu_time = 0.0
+    loop_time = 0.0
+    perf = time.perf_counter
+    recorded = 0  # valid rows of rec_p / rec_c
+    phase = "instantiation"
+    try:
+        plant = Slave(plant_fmu, "plant", log, echo=echo_log)
+        controller = Slave(controller_fmu, "controller", log, echo=echo_log)
+        t_loop = perf()
+        try:
+            phase = "initialization"
+            for slave, values in ((plant, spec["plant"]), (controller, spec["controller"])):
+                slave.set_all(values)
+                slave.fmu.setupExperiment(tolerance=tolerance, startTime=t0, stopTime=stop)
+            plant.fmu.enterInitializationMode()
+            controller.fmu.enterInitializationMode()
+
+            read_p, out_p = plant.reader(PLANT_OUTPUTS)
+            read_c, out_c = controller.reader(CONTROLLER_OUTPUTS)
+            write_cx, in_cx = controller.writer(("x", "v"))
+            write_pf, in_pf = plant.writer(("F",))
+            write_ref = in_ref = None
+            if reference_fn is not None:
+                write_ref, in_ref = controller.writer(("x_ref_in", "v_ref_in", "a_ref_in"))
+
+            def exchange(k: int, t: float) -> float:
+                """Plant outputs -> controller -> plant F at t; records sample k; returns the
+                time spent in FMI calls."""
+                a = perf()
+                read_p()
+                in_cx[0] = out_p[0]
+                in_cx[1] = out_p[1]
+                write_cx()
+                b = perf()
+                if write_ref is not None:
+                    in_ref[0], in_ref[1], in_ref[2] = reference_fn(t)
+                c = perf()
+                if write_ref is not None:
+                    write_ref()
+                read_c()
+                in_pf[0] = out_c[0]
+                write_pf()
+                d = perf()
+                rec_p[k] = out_p
+                rec_c[k] = out_c
+                return (b - a) + (d - c)
+
+            # Initialization mode: the plant's x, v (from x0, v0) go to the controller, its F back.
+            exchange(0, t0)
+            plant.fmu.exitInitializationMode()
+            controller.fmu.exitInitializationMode()
+
+            phase = "stepping"
+            every = max(1, n // 100)
+            step_p, step_c = plant.do_step, controller.do_step
+            t_loop = perf()
+            for k in range(n):
+                t = t0 + k * h
+                fmu_time += exchange(k, t)
+                recorded = k + 1
+                a = perf()
+                s1 = step_p(t, h)
+                s2 = step_c(t, h)
+                fmu_time += perf() - a
+                if s1 or s2:
+                    warnings += 1
+                done = k + 1
+                if progress is not None and done % every == 0:
+                    progress(done, n, t + h)
+            t_end = t0 + n * h
+            fmu_time += exchange(n, t_end)
+            recorded = n + 1
+            plant.fmu.terminate()
+            controller.fmu.terminate()
+        except FMICallException as e:
+            status = STATUS[e.status] if 0 <= e.status < len(STATUS) else str(e.status)
+            t_k = t0 + done * h
+            reached = None
+            if e.function == "fmi2DoStep":
+                reached = plant.last_successful_time()
+            t_end = reached if reached is not None else t_k
+            lines = [str(r) for r in log if r.status >= 2]
+            message = f"{e.function} failed during {phase}"
+            if phase == "stepping":
+                message += f" in step {done} (from t_k = {t_k:.6g} s)"
+            message += f" with {status}"
+            if lines:
+                message += ": " + " | ".join(lines[-3:])
+        loop_time = perf() - t_loop
+    finally:
+        for s in (controller, plant):
+            if s is not None:
+                s.free()
+
+    # Keep the recorded samples: t_0 .. t_done (and t_n when the run completed).
+    m = recorded
+    if status == "OK" and warnings:
+        status = "Warning"
+    times = t0 + np.arange(m) * h
+    result = Result(
+        name=str(spec.get("name", "case")),
+        case=spec,
+        time=times,
+        plant={name: rec_p[:m, i].copy() for i, name in enumerate(PLANT_OUTPUTS)},
+        controller={name: rec_c[:m, i].copy() for i, name in enumerate(CONTROLLER_OUTPUTS)},
+        step_size=h,
+        steps=done,
+        steps_planned=n,
+        status=status,
+        t_end=t_end,
+        message=message,
+        wall_time=time.perf_counter() - t_wall,
+        loop_time=loop_time,
+        fmu_time=fmu_time,
+        warnings=warnings,
+        log=log,
+    )
+    if progress is not None and result.ok:
+        progress(n, n, t_end)
+    return result
+
+
+# --------------------------------------------------------------------------------------------
+# Static load-deflection, from the plant FMU
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class StaticCurve:
+    """The suspension's static load-deflection law as the plant FMU evaluates it: F_spring, u_beam
+    and sigma are outputs valid in initialization mode that follow the parameter x0, so sweeping x0
+    there reads k_NF(X) exactly (no dynamics, no settling)."""
+
+    stiffness_model: int
+    X: np.ndarray  # shuttle displacement [m]
+    F: np.ndarray  # suspension restoring force k_NF(X) [N]
+    u: np.ndarray  # normalized deflection of one cantilever δy/L [1]
+    sigma: np.ndarray  # clamp bending stress [Pa]
+    E: float
+    I: float
+    L: float
+    n_series: int
+    n_parallel: int
+
+    @property
+    def P(self) -> np.ndarray:
+        """Tip load of one cantilever [N] (the force is shared by n_parallel chains)."""
+        return self.F / self.n_parallel
+
+    @property
+    def p(self) -> np.ndarray:
+        """Normalized load of one cantilever P L² / (E I) [1]."""
+        return self.P * self.L**2 / (self.E * self.I)
+
+    @property
+    def delta_y(self) -> np.ndarray:
+        """Tip deflection of one cantilever [m]."""
+        return self.u * self.L
+
+
+def static_curve(
+    plant_fmu: str | pathlib.Path,
+    X: Iterable[float],
+    stiffness_model: int | str = 1,
+    parameters: Mapping[str, object] | None = None,
+) -> StaticCurve:
+    """Reads k_NF(X), u_beam(X), sigma(X) from the plant FMU in initialization mode by setting x0
+    to each X [m]. `parameters` are further plant parameters (e.g. a case's). Raises
+    FMICallException (with the FMU's log in the message) for an X the model refuses."""
+    log: list[LogRecord] = []
+    plant = Slave(plant_fmu, "plant_static", log)
+    X = np.asarray(list(X), dtype=float)
+    out = np.empty((len(X), 3))
+    try:
+        plant.set_all(dict(parameters or {}))
+        plant.set("stiffness_model", stiffness_model)
+        plant.fmu.setupExperiment(startTime=0.0)
+        plant.fmu.enterInitializationMode()
+        read, buf = plant.reader(("F_spring", "u_beam", "sigma"))
+        write, x0 = plant.writer(("x0",))
+        for i, x in enumerate(X):
+            x0[0] = x
+            try:
+                write()
+                read()
+            except FMICallException as e:
+                lines = " | ".join(str(r) for r in log if r.status >= 2)
+                raise FMICallException(e.function, e.status) from RuntimeError(lines)
+            out[i] = buf
+        consts = {n: plant.get(n) for n in ("E", "I", "L", "n_series", "n_parallel")}
+        model = plant.get("stiffness_model")
+    finally:
+        plant.free()
+    return StaticCurve(
+        stiffness_model=int(model), X=X, F=out[:, 0], u=out[:, 1], sigma=out[:, 2],
+        E=consts["E"], I=consts["I"], L=consts["L"],
+        n_series=int(consts["n_series"]), n_parallel=int(consts["n_parallel"]),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Figures of merit
+# --------------------------------------------------------------------------------------------
+
+
+def away_from_dead_centres(theta_ref: np.ndarray, margin_deg: float = 15.0) -> np.ndarray:
+    """Mask of the samples whose crank reference is at least `margin_deg` from both dead centres
+    (θ = 0 and π): near them x'(θ) → 0 and a shuttle error maps to a large angle error."""
+    margin = math.radians(margin_deg)
+    return np.minimum(theta_ref, math.pi - theta_ref) >= margin
+
+
+def max_abs_e_theta_deg(result: Result, margin_deg: float = 15.0, t_from: float | None = None) -> float:
+    """max |e_theta| [deg] over the samples whose reference is ≥ margin from a dead centre."""
+    c = result.controller
+    mask = away_from_dead_centres(c["theta_ref"], margin_deg)
+    if t_from is not None:
+        mask &= result.time >= t_from
+    return float(np.degrees(np.max(np.abs(c["e_theta"][mask])))) if mask.any() else float("nan")
+
+
+def dwell_ends(time_: np.ndarray, theta_ref: np.ndarray, min_duration: float = 1e-6) -> list[tuple[int, float, float]]:
+    """Dwells found as runs of exactly constant theta_ref lasting ≥ `min_duration` [s]:
+    (index of the run's last sample, its time [s], the dwell angle [rad]). A hold segment of a
+    profile returns its angle exactly, a move never stays on one value for a microsecond."""
+    same = np.concatenate(([False], theta_ref[1:] == theta_ref[:-1]))
+    ends = []
+    i, n = 0, len(theta_ref)
+    while i < n:
+        j = i
+        while j + 1 < n and same[j + 1]:
+            j += 1
+        if time_[j] - time_[i] >= min_duration * (1 - 1e-9):
+            ends.append((j, float(time_[j]), float(theta_ref[j])))
+        i = j + 1
+    return ends
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+# --------------------------------------------------------------------------------------------
+
+
+def _parse_assignment(text: str) -> tuple[str, str, object]:
+    """'plant.c=2e-7' -> ('plant', 'c', 2e-7); values are JSON, else kept as text."""
+    target, _, value = text.partition("=")
+    fmu, _, name = target.partition(".")
+    if fmu not in ("plant", "controller", "both") or not name or not _:
+        raise argparse.ArgumentTypeError(f"expected plant.NAME=VALUE, controller.NAME=VALUE or both.NAME=VALUE, got '{text}'")
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = value
+    return fmu, name, parsed
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cosim.master", description=__doc__.split("\n\n")[0])
+    ap.add_argument("case", help="case JSON file (e.g. cases/case1.json)")
+    ap.add_argument("--csv", help="write every signal to this CSV file")
+    ap.add_argument("--plant", default=str(PLANT_FMU), help="plant FMU (default: dist/CompliantMechanism.fmu)")
+    ap.add_argument("--controller", default=str(CONTROLLER_FMU), help="controller FMU")
+    ap.add_argument("--step-size", type=float, help="communication step [s] (default: the case's)")
+    ap.add_argument("--stop-time", type=float, help="stop time [s] (default: the case's)")
+    ap.add_argument("--set", action="append", default=[], type=_parse_assignment, metavar="FMU.NAME=VALUE",
+                    help="override a parameter, e.g. --set controller.Ki=0 (repeatable)")
+    ap.add_argument("--log", action="store_true", help="echo the FMUs' log lines")
+    args = ap.parse_args(argv)
+
+    overrides: dict = {}
+    for fmu, name, value in args.set:
+        overrides.setdefault(fmu, {})[name] = value
+
+    last = [0]
+
+    def progress(k: int, n: int, t: float) -> None:
+        pct = 100 * k // n
+        if pct // 10 > last[0]:
+            last[0] = pct // 10
+            print(f"  {pct:3d} %  t = {t * 1e6:8.2f} us", file=sys.stderr, flush=True)
+
+    r = run_case(args.case, args.plant, args.controller, overrides=overrides or None,
+                 step_size=args.step_size, stop_time=args.stop_time, progress=progress, echo_log=args.log)
+    print(r.summary())
+    if len(r.time):
+        x = r.plant["x"]
+        print(f"  peak |x| = {np.max(np.abs(x)) * 1e6:.4f} um, peak u_beam = {np.max(np.abs(r.plant['u_beam'])):.4f}, "
+              f"max |e_theta| (>= 15 deg from dead centres) = {max_abs_e_theta_deg(r):.5f} deg, "
+              f"max sigma = {np.max(np.abs(r.plant['sigma'])) / 1e6:.1f} MPa, max |F| = {np.max(np.abs(r.controller['F'])) * 1e6:.2f} uN")
+    if args.csv:
+        r.to_csv(args.csv)
+        print(f"  wrote {args.csv}")
+    return 0 if r.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
