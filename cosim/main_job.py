@@ -12,7 +12,6 @@ summary.md with the table printed at the end.
 from __future__ import annotations
 
 import argparse
-import math
 import pathlib
 import sys
 import time
@@ -109,7 +108,7 @@ def load_deflection_figures(out: pathlib.Path, plant_fmu, case: dict) -> list[st
     params = {k: v for k, v in case.get("plant", {}).items() if k not in ("stiffness_model", "x0", "v0")}
     probe = static_curve(plant_fmu, [0.0], 1, params)
     L, n_series = probe.L, probe.n_series
-    u = np.linspace(0.0, 0.89, 179)  # below the fit's range limit (u <= 0.90; pole at 0.9201)
+    u = np.linspace(0.0, 0.8, 161)  # p up to ~9 as in the paper; the fit refuses u > 0.90 (pole 0.9201)
     X = u * n_series * L
     curves = [static_curve(plant_fmu, X, m, params) for m in (1, 2, 3)]
 

@@ -175,6 +175,12 @@ class Slave:
         self.callbacks = make_callbacks(self.log, echo)
         self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
         self.freed = False
+        if not logging_on:
+            # Errors are always logged; a master also wants to hear of warnings and discards.
+            declared = {c.name for c in self.md.logCategories}
+            wanted = [c for c in ("logStatusWarning", "logStatusDiscard", "logStatusError") if c in declared]
+            if wanted:
+                self.fmu.setDebugLogging(True, wanted)
 
     # -- variables ---------------------------------------------------------------------------
     def variable(self, name: str):
@@ -413,7 +419,8 @@ def run_case(
         `stop_time`, optionally `start_time` (default 0), `tolerance` (for the plant's integrator,
         passed to fmi2SetupExperiment; default: the FMU's own) and `name`.
     overrides: applied on top of the case (see `merge`).
-    step_size, stop_time: override the case's.
+    step_size, stop_time: override the case's. Unless the case sets the controller's T_s, it is
+        set to the step size (the step its compensation assumes before the first fmi2DoStep).
     progress(k, n, t): called about every 1 % of the steps and at the end.
     reference_fn(t) -> (x_ref, v_ref, a_ref): the external reference, set as x_ref_in, v_ref_in,
         a_ref_in at every communication point (use it with the controller's `reference` = 2).
@@ -436,6 +443,7 @@ def run_case(
     loop_time = 0.0
     perf = time.perf_counter
     recorded = 0  # valid rows of rec_p / rec_c
+    stepping = None  # the slave whose fmi2DoStep is running
     phase = "instantiation"
     try:
         plant = Slave(plant_fmu, "plant", log, echo=echo_log)
@@ -446,6 +454,10 @@ def run_case(
             for slave, values in ((plant, spec["plant"]), (controller, spec["controller"])):
                 slave.set_all(values)
                 slave.fmu.setupExperiment(tolerance=tolerance, startTime=t0, stopTime=stop)
+            if "T_s" in controller.variables and "T_s" not in spec["controller"]:
+                # The step the controller's held-force compensation assumes before its first
+                # fmi2DoStep (later it uses the last step's size): this master's step.
+                controller.set("T_s", h)
             plant.fmu.enterInitializationMode()
             controller.fmu.enterInitializationMode()
 
@@ -493,7 +505,9 @@ def run_case(
                 fmu_time += exchange(k, t)
                 recorded = k + 1
                 a = perf()
+                stepping = plant
                 s1 = step_p(t, h)
+                stepping = controller
                 s2 = step_c(t, h)
                 fmu_time += perf() - a
                 if s1 or s2:
@@ -510,11 +524,13 @@ def run_case(
             status = STATUS[e.status] if 0 <= e.status < len(STATUS) else str(e.status)
             t_k = t0 + done * h
             reached = None
+            who = ""
             if e.function == "fmi2DoStep":
-                reached = plant.last_successful_time()
+                reached = stepping.last_successful_time()
+                who = f" of the {stepping.instance_name}"
             t_end = reached if reached is not None else t_k
             lines = [str(r) for r in log if r.status >= 2]
-            message = f"{e.function} failed during {phase}"
+            message = f"{e.function}{who} failed during {phase}"
             if phase == "stepping":
                 message += f" in step {done} (from t_k = {t_k:.6g} s)"
             message += f" with {status}"
@@ -677,10 +693,11 @@ def dwell_ends(time_: np.ndarray, theta_ref: np.ndarray, min_duration: float = 1
 
 def _parse_assignment(text: str) -> tuple[str, str, object]:
     """'plant.c=2e-7' -> ('plant', 'c', 2e-7); values are JSON, else kept as text."""
-    target, _, value = text.partition("=")
-    fmu, _, name = target.partition(".")
-    if fmu not in ("plant", "controller", "both") or not name or not _:
-        raise argparse.ArgumentTypeError(f"expected plant.NAME=VALUE, controller.NAME=VALUE or both.NAME=VALUE, got '{text}'")
+    target, eq, value = text.partition("=")
+    fmu, dot, name = target.partition(".")
+    if not eq or not dot or not name or fmu not in ("plant", "controller", "both"):
+        raise argparse.ArgumentTypeError(
+            f"expected plant.NAME=VALUE, controller.NAME=VALUE or both.NAME=VALUE, got '{text}'")
     try:
         parsed = json.loads(value)
     except json.JSONDecodeError:

@@ -128,8 +128,8 @@ def fig11(curves: list[StaticCurve], path: str | pathlib.Path, marks: dict[str, 
         ax.axvline(x * US, color=f"C{i + 4}", lw=1.0, ls="-.", label=label)
     cv = curves[0]
     ax.set(xlabel="shuttle displacement X [µm]", ylabel="suspension force F_k = k_NF(X) [µN]",
-           title=f"Fig. 11 (from the plant FMU): folded-beam suspension, n_series = {cv.n_series}, "
-                 f"n_parallel = {cv.n_parallel}")
+           title=f"Fig. 11 (from the plant FMU): whole suspension\n"
+                 f"(n_series = {cv.n_series} cantilevers in series, n_parallel = {cv.n_parallel} in parallel)")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left")
     return _save(fig, pathlib.Path(path))

@@ -101,6 +101,8 @@ pub struct Controller {
     inputs: Inputs,
     /// Time [s] of the current communication point.
     t: f64,
+    /// Start time of the experiment [s]: the profile's t = 0.
+    t_start: f64,
     /// Step [s] the next force is computed for.
     h_next: f64,
     /// Integral of the error, as of `t`.
@@ -133,13 +135,14 @@ impl Controller {
         if let Some(o) = self.outputs {
             return Ok(o);
         }
-        let (t, h, inputs, state) = (self.t, self.h_next, self.inputs, self.state);
+        let (t, h, inputs, state, t0) =
+            (self.t, self.h_next, self.inputs, self.state, self.t_start);
         let mut external = self.external;
         let built = self.built()?;
         let (x_min, x_max) = built.crank.x_range();
         let command = match &built.profile {
             Some(profile) => {
-                let reference = |s: f64| profile.reference(&built.crank, s);
+                let reference = |s: f64| profile.reference(&built.crank, s - t0);
                 built
                     .law
                     .command(&built.spring, &reference, &state, t, h, inputs.x, inputs.v)?
@@ -242,6 +245,7 @@ impl Model for Controller {
                 external,
             },
             t: 0.0,
+            t_start: 0.0,
             h_next: t_s,
             state: LawState::default(),
             external: ExternalReference::default(),
@@ -395,6 +399,7 @@ impl Model for Controller {
 
     fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
         self.t = experiment.start_time;
+        self.t_start = experiment.start_time;
         self.outputs = None;
         Ok(())
     }
@@ -429,6 +434,7 @@ impl Model for Controller {
             i.external.v,
             i.external.a,
             self.t,
+            self.t_start,
             self.h_next,
             self.state.integral,
         ] {
@@ -460,6 +466,7 @@ impl Model for Controller {
             self.set_real(vr, x)?;
         }
         self.t = r.finite("time")?;
+        self.t_start = r.finite("start time")?;
         self.h_next = r.finite("next step")?;
         self.state.integral = r.finite("error integral")?;
         let t_ext = r.opt_f64("external reference time")?;

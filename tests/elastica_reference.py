@@ -115,8 +115,7 @@ class FastExact:
     """p(u) of the exact elastica for fast, vectorized use in ODE right-hand sides.
 
     p is odd and analytic in u on |u| < 1, so p(u) = u g(u^2) with g smooth on [0, u_max^2];
-    g is a Chebyshev interpolant through exact values (root finding). Its integral gives the
-    strain-energy function P(u) = int_0^u p du = G(u^2)/2, G = int_0^t g.
+    g is a Chebyshev interpolant through exact values (root finding).
     """
 
     def __init__(self, u_max: float = 0.6, degree: int = 48):
@@ -125,7 +124,6 @@ class FastExact:
         t = 0.5 * self.t_max * (nodes + 1.0)
         g = np.array([p_exact(math.sqrt(ti)) / math.sqrt(ti) for ti in t])
         self.g = cheb.Chebyshev.fit(t, g, degree, domain=[0.0, self.t_max])
-        self.G = self.g.integ(lbnd=0.0)
         self.u_max = u_max
 
     def p(self, u):
@@ -133,11 +131,6 @@ class FastExact:
         if np.any(np.abs(u) > self.u_max):
             raise ValueError(f"|u| beyond the interpolant's range {self.u_max}")
         return u * self.g(u * u)
-
-    def energy(self, u):
-        """int_0^u p(s) ds (even in u)."""
-        u = np.asarray(u, dtype=float)
-        return 0.5 * self.G(u * u)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -249,15 +242,20 @@ class Suspension:
         P = self.E * self.I / self.L**2 * p
         return P * self.L * (1.0 - w) * (self.h / 2.0) / self.I
 
-    def potential(self, x):
-        """Strain energy int_0^x k_NF(s) ds [J] (fast p for the exact model)."""
-        x = np.atleast_1d(np.asarray(x, dtype=float))
-        if self.model == EXACT and self.fast is not None:
-            return self.force_scale * self.n_series * self.L * self.fast.energy(self.u(x))
+    def work(self, a, b):
+        """int_a^b k_NF(s) ds [J], elementwise (40-point Gauss-Legendre, exact for the
+        polynomial p of the fast exact model; fast p for the exact model)."""
+        a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+        a, b = np.atleast_1d(a), np.atleast_1d(b)
         nodes, weights = _GAUSS
-        s = 0.5 * (nodes[None, :] + 1.0) * x[:, None]
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        s = mid[:, None] + half[:, None] * nodes[None, :]
         f = self.spring_force_fast(s.ravel()).reshape(s.shape)
-        return 0.5 * x * (f * weights[None, :]).sum(axis=1)
+        return half * (f * weights[None, :]).sum(axis=1)
+
+    def potential(self, x):
+        """Strain energy V(x) = int_0^x k_NF(s) ds [J]."""
+        return self.work(0.0, x)
 
 
 @dataclass(frozen=True)
@@ -321,6 +319,7 @@ def reference_trajectory(
     out = np.full((len(t_eval), 2), np.nan)
     w0 = math.sqrt(suspension.K0 / m)
     atol = [rtol * x_scale, rtol * x_scale * w0]
+    max_step = 0.1 * 2 * math.pi / w0  # keeps trial stages near the trajectory
     y = np.array(y0, dtype=float)
 
     for seg in segments:
@@ -332,7 +331,15 @@ def reference_trajectory(
             return [v, (F - c * v - spring) / m]
 
         sol = solve_ivp(
-            rhs, (seg.t0, seg.t1), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True
+            rhs,
+            (seg.t0, seg.t1),
+            y,
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+            dense_output=True,
+            max_step=max_step,
+            first_step=min(max_step, seg.t1 - seg.t0) * 1e-3,
         )
         if sol.status != 0:
             raise RuntimeError(sol.message)
@@ -381,7 +388,6 @@ def period_by_quadrature(suspension: Suspension, m: float, amplitude: float) -> 
     nodes, weights = legendre.leggauss(80)
     theta = 0.25 * math.pi * (nodes + 1.0)
     x = amplitude * np.sin(theta)
-    va = suspension.potential(amplitude)[0]
-    vx = suspension.potential(x)
-    integrand = amplitude * np.cos(theta) / np.sqrt(2.0 * (va - vx) / m)
+    drop = suspension.work(x, amplitude)  # V(A) - V(x), without cancellation
+    integrand = amplitude * np.cos(theta) / np.sqrt(2.0 * drop / m)
     return 4.0 * 0.25 * math.pi * float(np.sum(weights * integrand))

@@ -103,23 +103,30 @@ impl Gains {
 
     /// Checks K_P > 0, K_D > 0, 0 ≤ K_I < K_P·K_D, all finite. Errors name "Kp", "Kd" or "Ki".
     pub fn validate(&self) -> Result<(), PhysicsError> {
+        let rule = |what, value, rule, limit| {
+            Err(PhysicsError::Breaks {
+                what,
+                value,
+                rule,
+                limit,
+            })
+        };
         if !(self.kp.is_finite() && self.kp > 0.0) {
-            return Err(PhysicsError::Invalid {
-                what: "Kp",
-                value: self.kp,
-            });
+            return rule("Kp", self.kp, "Kp > 0 (a stable loop)", 0.0);
         }
         if !(self.kd.is_finite() && self.kd > 0.0) {
-            return Err(PhysicsError::Invalid {
-                what: "Kd",
-                value: self.kd,
-            });
+            return rule("Kd", self.kd, "Kd > 0 (a stable loop)", 0.0);
         }
-        if !(self.ki.is_finite() && self.ki >= 0.0 && self.ki < self.kp * self.kd) {
-            return Err(PhysicsError::Invalid {
-                what: "Ki",
-                value: self.ki,
-            });
+        if !(self.ki.is_finite() && self.ki >= 0.0) {
+            return rule("Ki", self.ki, "Ki >= 0", 0.0);
+        }
+        if self.ki >= self.kp * self.kd {
+            return rule(
+                "Ki",
+                self.ki,
+                "Ki < Kp*Kd (Routh-Hurwitz: a stable loop)",
+                self.kp * self.kd,
+            );
         }
         Ok(())
     }
@@ -185,9 +192,11 @@ impl Limits {
             });
         }
         if self.f_min > self.f_max {
-            return Err(PhysicsError::Invalid {
+            return Err(PhysicsError::Breaks {
                 what: "F_min",
                 value: self.f_min,
+                rule: "F_min <= F_max",
+                limit: self.f_max,
             });
         }
         Ok(())
@@ -628,7 +637,7 @@ mod tests {
     fn validation_names_the_parameter() {
         let g = Gains::default();
         let name = |r: Result<Law, PhysicsError>| match r {
-            Err(PhysicsError::Invalid { what, .. }) => what,
+            Err(PhysicsError::Invalid { what, .. } | PhysicsError::Breaks { what, .. }) => what,
             other => panic!("{other:?}"),
         };
         let lim = Limits::default();

@@ -18,6 +18,13 @@ pub enum PhysicsError {
     },
     /// `what` = `value` is not a finite number or not physically possible.
     Invalid { what: &'static str, value: f64 },
+    /// `what` = `value` breaks the rule `rule`, whose bound is `limit` (e.g. Ki < Kp·Kd).
+    Breaks {
+        what: &'static str,
+        value: f64,
+        rule: &'static str,
+        limit: f64,
+    },
 }
 
 impl std::fmt::Display for PhysicsError {
@@ -29,6 +36,17 @@ impl std::fmt::Display for PhysicsError {
             ),
             PhysicsError::Invalid { what, value } => {
                 write!(f, "{what} = {value:e} is not a valid value")
+            }
+            PhysicsError::Breaks {
+                what,
+                value,
+                rule,
+                limit,
+            } => {
+                write!(
+                    f,
+                    "{what} = {value:e} breaks the rule {rule} (bound {limit:e})"
+                )
             }
         }
     }

@@ -1,0 +1,214 @@
+//! A case: the plant's and the controller's parameters (variable name → JSON value), the
+//! communication step, start and stop time and an optional tolerance — the JSON file every
+//! master of this product reads (`cases/case1.json`) — and overrides given on the command line.
+
+use serde_json::{Map, Value};
+use std::path::Path;
+
+/// Which FMU an override is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    Plant,
+    Controller,
+    /// Both FMUs (the mechanism parameters they share).
+    Both,
+}
+
+/// One `FMU.NAME=VALUE` assignment.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assignment {
+    pub target: Target,
+    pub name: String,
+    pub value: Value,
+}
+
+impl Assignment {
+    /// Parses `plant.c=2e-7`, `controller.profile=rise 10us to 60deg`, `both.h=1e-6`. The value
+    /// is JSON when it parses as JSON (numbers, true/false, quoted text), else the text itself.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let bad = || {
+            format!(
+                "expected plant.NAME=VALUE, controller.NAME=VALUE or both.NAME=VALUE, got '{text}'"
+            )
+        };
+        let (target, value) = text.split_once('=').ok_or_else(bad)?;
+        let (fmu, name) = target.split_once('.').ok_or_else(bad)?;
+        let target = match fmu {
+            "plant" => Target::Plant,
+            "controller" => Target::Controller,
+            "both" => Target::Both,
+            _ => return Err(bad()),
+        };
+        if name.is_empty() {
+            return Err(bad());
+        }
+        let value =
+            serde_json::from_str(value).unwrap_or_else(|_| Value::String(value.to_string()));
+        Ok(Assignment {
+            target,
+            name: name.to_string(),
+            value,
+        })
+    }
+}
+
+/// A case, as read from its file (or built from defaults and overrides).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    /// The file's `name`, else its stem.
+    pub name: String,
+    /// Plant parameters, in the file's order.
+    pub plant: Map<String, Value>,
+    /// Controller parameters, in the file's order.
+    pub controller: Map<String, Value>,
+    /// Communication step [s]; `None`: the controller's DefaultExperiment.
+    pub step_size: Option<f64>,
+    /// Start time [s] (default 0).
+    pub start_time: f64,
+    /// Stop time [s]; `None`: from the profile or the DefaultExperiment.
+    pub stop_time: Option<f64>,
+    /// Tolerance passed to `fmi2SetupExperiment`; `None`: the FMU's own default.
+    pub tolerance: Option<f64>,
+}
+
+impl Default for Case {
+    fn default() -> Self {
+        Case {
+            name: "case".to_string(),
+            plant: Map::new(),
+            controller: Map::new(),
+            step_size: None,
+            start_time: 0.0,
+            stop_time: None,
+            tolerance: None,
+        }
+    }
+}
+
+fn number(obj: &Map<String, Value>, key: &str) -> Result<Option<f64>, String> {
+    match obj.get(key) {
+        None | Some(Value::Null) => Ok(None),
+        Some(v) => v
+            .as_f64()
+            .map(Some)
+            .ok_or_else(|| format!("case: '{key}' must be a number, got {v}")),
+    }
+}
+
+fn parameters(obj: &Map<String, Value>, key: &str) -> Result<Map<String, Value>, String> {
+    match obj.get(key) {
+        None => Ok(Map::new()),
+        Some(Value::Object(m)) => Ok(m.clone()),
+        Some(v) => Err(format!(
+            "case: '{key}' must be an object of name: value, got {v}"
+        )),
+    }
+}
+
+impl Case {
+    /// Reads a case file.
+    pub fn load(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let stem = path
+            .file_stem()
+            .map_or("case".into(), |s| s.to_string_lossy().into_owned());
+        Self::from_json(&text, &stem).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parses the text of a case file; `default_name` when it has no `name`.
+    pub fn from_json(text: &str, default_name: &str) -> Result<Self, String> {
+        let value: Value = serde_json::from_str(text).map_err(|e| e.to_string())?;
+        let Value::Object(obj) = value else {
+            return Err("a case must be a JSON object".into());
+        };
+        Ok(Case {
+            name: obj
+                .get("name")
+                .and_then(Value::as_str)
+                .unwrap_or(default_name)
+                .to_string(),
+            plant: parameters(&obj, "plant")?,
+            controller: parameters(&obj, "controller")?,
+            step_size: number(&obj, "step_size")?,
+            start_time: number(&obj, "start_time")?.unwrap_or(0.0),
+            stop_time: number(&obj, "stop_time")?,
+            tolerance: number(&obj, "tolerance")?,
+        })
+    }
+
+    /// Applies one override (a name already set keeps its place, a new one goes last).
+    pub fn apply(&mut self, a: &Assignment) {
+        if a.target != Target::Controller {
+            self.plant.insert(a.name.clone(), a.value.clone());
+        }
+        if a.target != Target::Plant {
+            self.controller.insert(a.name.clone(), a.value.clone());
+        }
+    }
+
+    /// The controller's profile text, when the case sets one.
+    pub fn profile(&self) -> Option<&str> {
+        self.controller.get("profile").and_then(Value::as_str)
+    }
+}
+
+/// Number of communication steps from `t0` to `stop` with step `h`: round((stop − t0)/h), which
+/// must land on `stop` within 1e-6 h (steps are counted, t_k = t0 + k h, never summed).
+pub fn steps(t0: f64, stop: f64, h: f64) -> Result<usize, String> {
+    if !(h > 0.0 && h.is_finite()) {
+        return Err(format!("step_size = {h} must be positive and finite"));
+    }
+    let n = ((stop - t0) / h).round_ties_even();
+    if !(n >= 1.0 && n < 1e12) || (t0 + n * h - stop).abs() > 1e-6 * h {
+        return Err(format!(
+            "stop_time - start_time = {} s is not a whole number of steps of {h} s",
+            stop - t0
+        ));
+    }
+    Ok(n as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn assignments_take_json_values_else_text() {
+        let a = Assignment::parse("plant.r=1e-4").unwrap();
+        assert_eq!((a.target, a.name.as_str()), (Target::Plant, "r"));
+        assert_eq!(a.value, Value::from(1e-4));
+        let p = Assignment::parse("controller.profile=rise 10us to 60deg; dwell 1us").unwrap();
+        assert_eq!(p.value, Value::from("rise 10us to 60deg; dwell 1us"));
+        let b = Assignment::parse("both.sampled_data_compensation=false").unwrap();
+        assert_eq!((b.target, b.value), (Target::Both, Value::Bool(false)));
+        assert!(Assignment::parse("plant=3").is_err());
+        assert!(Assignment::parse("other.x=3").is_err());
+        assert!(Assignment::parse("plant.=3").is_err());
+    }
+
+    #[test]
+    fn a_case_keeps_the_file_order_and_overrides_replace_in_place() {
+        let mut c = Case::from_json(
+            r#"{"plant": {"r": 1e-4, "l": 4e-4}, "controller": {"profile": "case2"},
+                "step_size": 2e-8, "stop_time": 1.5e-4}"#,
+            "x",
+        )
+        .unwrap();
+        assert_eq!(c.name, "x");
+        c.apply(&Assignment::parse("both.r=5e-5").unwrap());
+        let keys: Vec<_> = c.plant.keys().cloned().collect();
+        assert_eq!(keys, ["r", "l"]);
+        assert_eq!(c.controller.keys().collect::<Vec<_>>(), ["profile", "r"]);
+        assert_eq!(c.profile(), Some("case2"));
+    }
+
+    #[test]
+    fn steps_are_counted_like_the_python_master() {
+        assert_eq!(steps(0.0, 1.2e-4, 2e-8), Ok(6000));
+        assert_eq!(steps(0.0, 1.5e-4, 2e-8), Ok(7500));
+        assert!(steps(0.0, 1.5e-4, 7e-9).is_err());
+        assert!(steps(0.0, 0.0, 1e-8).is_err());
+        assert!(steps(0.0, 1.0, 0.0).is_err());
+    }
+}

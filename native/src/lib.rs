@@ -1,0 +1,39 @@
+//! A native co-simulation master for this product's two FMI 2.0 Co-Simulation FMUs (the plant
+//! `CompliantMechanism` and the `FeedbackLinearizingController`), built on the `fmi` crate's
+//! import side. It runs the same exchange as the Python reference master (`cosim/master.py`) and
+//! gives the same numbers, at the cost of the FMUs' own arithmetic.
+//!
+//! - [`case`]: case files and `FMU.NAME=VALUE` overrides.
+//! - [`variables`]: an FMU's variables by name (type, value reference, unit, enumeration items).
+//! - [`slave`]: one FMU, unpacked ([`slave::Fmu`]) and instantiated ([`slave::Slave`]).
+//! - [`master`]: the closed loop.
+//! - [`record`]: the sampled signals, their CSV and summary.
+//! - [`monolithic`]: the same loop on the model code itself, without FMI (the benchmarks' floor).
+//! - [`logging`]: the FMUs' log lines.
+
+pub mod case;
+pub mod logging;
+pub mod master;
+pub mod monolithic;
+pub mod record;
+pub mod slave;
+pub mod variables;
+
+/// The workspace root this crate was built in (the FMUs' default location is its `dist/`).
+pub fn workspace_root() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map_or_else(|| ".".into(), |p| p.to_path_buf())
+}
+
+/// `dist/CompliantMechanism.fmu` of the workspace.
+pub fn default_plant_fmu() -> std::path::PathBuf {
+    workspace_root().join("dist").join("CompliantMechanism.fmu")
+}
+
+/// `dist/FeedbackLinearizingController.fmu` of the workspace.
+pub fn default_controller_fmu() -> std::path::PathBuf {
+    workspace_root()
+        .join("dist")
+        .join("FeedbackLinearizingController.fmu")
+}

@@ -1,0 +1,290 @@
+//! The closed loop of the plant and the controller FMU, with exactly the exchange of the Python
+//! reference master (`cosim/master.py`), so both give the same numbers:
+//!
+//! ```text
+//! each FMU:            set the case's parameters by name, fmi2SetupExperiment(tol, t0, stop)
+//! initialization mode: plant x, v -> controller x, v; controller F -> plant F
+//! step k = 0 .. n-1:   t_k = t0 + k h (counted, never summed); read the plant's outputs, set the
+//!                      controller's x, v, read its outputs, set the plant's F, record sample k,
+//!                      fmi2DoStep(t_k, h) on the plant, then on the controller
+//! after the last step: the same exchange at t_n records sample n; fmi2Terminate both
+//! ```
+//!
+//! A call that returns fmi2Discard, fmi2Error or fmi2Fatal ends the run: the record keeps the
+//! samples of the completed communication points. The loop allocates nothing: the record is
+//! reserved for all n + 1 samples, and each exchange is four batched get/set calls.
+
+use crate::case::{Case, steps};
+use crate::logging;
+use crate::record::{COLUMNS, Record, Status};
+use crate::slave::{CallFailure, Fmu, SetError, Slave};
+use std::time::Instant;
+
+/// The plant's outputs, recorded every step (x and v first: they go to the controller).
+pub const PLANT_OUTPUTS: [&str; 6] = ["x", "v", "theta", "F_spring", "u_beam", "sigma"];
+/// The controller's outputs, recorded every step (F first: it goes to the plant).
+pub const CONTROLLER_OUTPUTS: [&str; 8] = [
+    "F",
+    "x_ref",
+    "v_ref",
+    "a_ref",
+    "theta_ref",
+    "theta",
+    "e_x",
+    "e_theta",
+];
+const NP: usize = PLANT_OUTPUTS.len();
+const NC: usize = CONTROLLER_OUTPUTS.len();
+
+/// The experiment a case resolves to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experiment {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub step_size: f64,
+    pub steps: usize,
+    pub tolerance: Option<f64>,
+}
+
+/// The case's step and stop time, else the controller's DefaultExperiment (then the plant's);
+/// the stop time may also come from the duration of the profile the case sets.
+pub fn experiment(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Experiment, String> {
+    let de = [controller.default_experiment, plant.default_experiment];
+    let h = case
+        .step_size
+        .or_else(|| de.iter().find_map(|d| d.step_size))
+        .ok_or("no step size: give one (--step-size) or use FMUs with a DefaultExperiment")?;
+    let t0 = case.start_time;
+    let stop = match case.stop_time {
+        Some(t) => t,
+        None => profile_duration(case)
+            .map(|d| t0 + d)
+            .or_else(|| de.iter().find_map(|d| d.stop_time))
+            .ok_or("no stop time: give one (--stop-time)")?,
+    };
+    Ok(Experiment {
+        start_time: t0,
+        stop_time: stop,
+        step_size: h,
+        steps: steps(t0, stop, h)?,
+        tolerance: case.tolerance,
+    })
+}
+
+/// Duration [s] of the profile the case gives the controller (a preset name or grammar text).
+fn profile_duration(case: &Case) -> Option<f64> {
+    let theta0 = case
+        .controller
+        .get("theta0")
+        .and_then(|v| v.as_f64())
+        .unwrap_or(std::f64::consts::FRAC_PI_6);
+    compliant_fmu::control::profile::Profile::parse(case.profile()?, theta0)
+        .ok()
+        .map(|p| p.duration())
+        .filter(|d| *d > 0.0)
+}
+
+/// Value references the loop uses, looked up once.
+struct Wiring {
+    plant_out: [u32; NP],
+    plant_f: [u32; 1],
+    controller_in: [u32; 2],
+    controller_out: [u32; NC],
+}
+
+fn array<const N: usize>(v: Vec<u32>) -> [u32; N] {
+    v.try_into().expect("one value reference per name")
+}
+
+impl Wiring {
+    fn new(plant: &Fmu, controller: &Fmu) -> Result<Self, String> {
+        Ok(Wiring {
+            plant_out: array(plant.real_vrs(&PLANT_OUTPUTS)?),
+            plant_f: array(plant.real_vrs(&["F"])?),
+            controller_in: array(controller.real_vrs(&["x", "v"])?),
+            controller_out: array(controller.real_vrs(&CONTROLLER_OUTPUTS)?),
+        })
+    }
+}
+
+/// Plant outputs → controller → plant F at one communication point; returns the sample.
+#[inline]
+fn exchange(
+    w: &Wiring,
+    plant: &mut Slave,
+    controller: &mut Slave,
+) -> Result<[f64; COLUMNS], CallFailure> {
+    let mut row = [0.0; COLUMNS];
+    let (p, c) = row.split_at_mut(NP);
+    plant.get_reals(&w.plant_out, p)?;
+    controller.set_reals(&w.controller_in, &p[..2])?;
+    controller.get_reals(&w.controller_out, c)?;
+    plant.set_reals(&w.plant_f, &c[..1])?;
+    Ok(row)
+}
+
+/// Why the loop stopped early.
+enum Stop {
+    /// A name or value that does not fit the model description.
+    Invalid(String),
+    /// A call the FMU refused.
+    Call(CallFailure),
+}
+
+impl From<CallFailure> for Stop {
+    fn from(f: CallFailure) -> Self {
+        Stop::Call(f)
+    }
+}
+
+impl From<SetError> for Stop {
+    fn from(e: SetError) -> Self {
+        match e {
+            SetError::Refused(f) => Stop::Call(f),
+            SetError::Invalid(msg) => Stop::Invalid(msg),
+        }
+    }
+}
+
+/// Where the run was when a call failed.
+#[derive(Clone, Copy)]
+enum Phase {
+    Initialization,
+    Stepping,
+}
+
+/// Runs `case` on loaded FMUs. `Err` for a mistake in the case (unknown variable, wrong type,
+/// missing step) or an FMU that cannot be instantiated; a call the FMU refuses ends the run
+/// with that status in the record.
+pub fn run_loaded(case: &Case, plant_fmu: &Fmu, controller_fmu: &Fmu) -> Result<Record, String> {
+    run_timed(case, plant_fmu, controller_fmu, Instant::now())
+}
+
+/// Loads both FMUs and runs `case` (the wall time includes unpacking them).
+pub fn run(
+    case: &Case,
+    plant_path: &std::path::Path,
+    controller_path: &std::path::Path,
+) -> Result<Record, String> {
+    let start = Instant::now();
+    let plant = Fmu::load(plant_path)?;
+    let controller = Fmu::load(controller_path)?;
+    run_timed(case, &plant, &controller, start)
+}
+
+fn run_timed(
+    case: &Case,
+    plant_fmu: &Fmu,
+    controller_fmu: &Fmu,
+    start: Instant,
+) -> Result<Record, String> {
+    let ex = experiment(case, plant_fmu, controller_fmu)?;
+    let wiring = Wiring::new(plant_fmu, controller_fmu)?;
+    let mut units = vec!["s".to_string()];
+    units.extend(plant_fmu.units(&PLANT_OUTPUTS)?);
+    units.extend(controller_fmu.units(&CONTROLLER_OUTPUTS)?);
+    let mut record = Record::new(
+        case.name.clone(),
+        ex.start_time,
+        ex.step_size,
+        ex.steps,
+        units,
+    );
+    logging::take_failures();
+
+    let mut plant = plant_fmu.instantiate("plant")?;
+    let mut controller = controller_fmu.instantiate("controller")?;
+    let (h, t0, n) = (ex.step_size, ex.start_time, ex.steps);
+    let mut done = 0usize;
+    let mut phase = Phase::Initialization;
+    let mut loop_start = Instant::now();
+    let outcome: Result<(), Stop> = (|| {
+        for (slave, values) in [
+            (&mut plant, &case.plant),
+            (&mut controller, &case.controller),
+        ] {
+            slave.set_all(values)?;
+            slave.setup_experiment(ex.tolerance, t0, Some(ex.stop_time))?;
+        }
+        // The step the controller's held-force compensation assumes before its first
+        // fmi2DoStep (later it uses the last step's size): this master's step, unless the case
+        // sets it.
+        if !case.controller.contains_key("T_s") && controller_fmu.variables.contains("T_s") {
+            controller.set("T_s", &serde_json::Value::from(h))?;
+        }
+        plant.enter_initialization_mode()?;
+        controller.enter_initialization_mode()?;
+        exchange(&wiring, &mut plant, &mut controller)?;
+        plant.exit_initialization_mode()?;
+        controller.exit_initialization_mode()?;
+        record.sigma_ult = plant.get_real("sigma_ult").ok();
+        record.init_time = loop_start.elapsed().as_secs_f64();
+
+        phase = Phase::Stepping;
+        loop_start = Instant::now();
+        for k in 0..n {
+            let t = t0 + k as f64 * h;
+            record.push(exchange(&wiring, &mut plant, &mut controller)?);
+            let warned_p = plant.do_step(t, h)?;
+            let warned_c = controller.do_step(t, h)?;
+            record.warnings += usize::from(warned_p || warned_c);
+            done = k + 1;
+        }
+        record.push(exchange(&wiring, &mut plant, &mut controller)?);
+        plant.terminate()?;
+        controller.terminate()?;
+        Ok(())
+    })();
+    record.loop_time = loop_start.elapsed().as_secs_f64();
+    record.steps = done;
+    match outcome {
+        Ok(()) => {
+            record.t_end = t0 + n as f64 * h;
+            record.status = if record.warnings > 0 {
+                Status::Warning
+            } else {
+                Status::Ok
+            };
+        }
+        Err(Stop::Invalid(msg)) => return Err(msg),
+        Err(Stop::Call(f)) => {
+            let t_k = t0 + done as f64 * h;
+            let reached = if f.function == "fmi2DoStep" {
+                plant.last_successful_time()
+            } else {
+                None
+            };
+            record.t_end = reached.unwrap_or(t_k);
+            record.status = Status::Failed(f.status);
+            let mut message = format!(
+                "{} failed during {}",
+                f.function,
+                match phase {
+                    Phase::Initialization => "initialization",
+                    Phase::Stepping => "stepping",
+                }
+            );
+            if let Phase::Stepping = phase {
+                message += &format!(
+                    " in step {done} (from t_k = {} s)",
+                    crate::record::format_g(t_k, 6)
+                );
+            }
+            message += &format!(" with {}", f.status);
+            let lines = logging::take_failures();
+            if !lines.is_empty() {
+                let last: Vec<String> = lines
+                    .iter()
+                    .skip(lines.len().saturating_sub(3))
+                    .map(|l| l.to_string())
+                    .collect();
+                message += &format!(": {}", last.join(" | "));
+            }
+            record.message = message;
+        }
+    }
+    drop(controller);
+    drop(plant);
+    record.wall_time = start.elapsed().as_secs_f64();
+    Ok(record)
+}

@@ -1,0 +1,135 @@
+//! The closed loop without FMI: the plant and controller models of `compliant_fmu` called
+//! directly through their [`Model`] trait methods (`set_real`, `get_real`, `do_step`), with the
+//! exchange of [`crate::master`] and the same record. It is the floor the native master is
+//! measured against: what is left when the FMI layer, the shared libraries and the master's
+//! bookkeeping cost nothing.
+
+use crate::case::Case;
+use crate::master::{CONTROLLER_OUTPUTS, Experiment, PLANT_OUTPUTS};
+use crate::record::{COLUMNS, Record, Status};
+use compliant_fmu::controller::Controller;
+use compliant_fmu::fmi2::{self, Kind, Model};
+use compliant_fmu::plant::Plant;
+use serde_json::{Map, Value};
+use std::time::Instant;
+
+fn vr_of<M: Model>(name: &str) -> Result<fmi2::Variable, String> {
+    M::VARIABLES
+        .iter()
+        .find(|v| v.name == name)
+        .copied()
+        .ok_or_else(|| format!("{} has no variable '{name}'", M::MODEL_IDENTIFIER))
+}
+
+fn vrs_of<M: Model, const N: usize>(names: &[&str; N]) -> Result<[u32; N], String> {
+    let mut out = [0; N];
+    for (o, n) in out.iter_mut().zip(names) {
+        *o = vr_of::<M>(n)?.vr;
+    }
+    Ok(out)
+}
+
+/// Sets `name` = `value` on the model by its type (Enumerations by number only: the item names
+/// are in the XML, not in the model's table).
+fn set<M: Model>(model: &mut M, name: &str, value: &Value) -> Result<(), String> {
+    let var = vr_of::<M>(name)?;
+    let bad = || format!("{name}: {value} does not fit a {:?}", var.kind);
+    let whole = || {
+        value
+            .as_f64()
+            .filter(|x| x.fract() == 0.0 && !value.is_boolean())
+            .map(|x| x as i32)
+            .ok_or_else(bad)
+    };
+    let result = match var.kind {
+        Kind::Real => model.set_real(var.vr, value.as_f64().ok_or_else(bad)?),
+        Kind::Integer | Kind::Enumeration => model.set_integer(var.vr, whole()?),
+        Kind::Boolean => model.set_boolean(
+            var.vr,
+            match value {
+                Value::Bool(b) => *b,
+                _ => whole()? != 0,
+            },
+        ),
+        Kind::String => model.set_string(var.vr, value.as_str().ok_or_else(bad)?),
+    };
+    result.map_err(|e| format!("{name}: {e}"))
+}
+
+fn set_all<M: Model>(model: &mut M, values: &Map<String, Value>) -> Result<(), String> {
+    values.iter().try_for_each(|(n, v)| set(model, n, v))
+}
+
+/// Runs `case` over `ex` on the models themselves. Any refusal is an `Err` (this is a benchmark
+/// floor, not a master).
+pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
+    let start = Instant::now();
+    let mut plant = Plant::new();
+    let mut controller = Controller::new();
+    set_all(&mut plant, &case.plant)?;
+    set_all(&mut controller, &case.controller)?;
+    if !case.controller.contains_key("T_s") {
+        set(&mut controller, "T_s", &Value::from(ex.step_size))?;
+    }
+    let plant_out = vrs_of::<Plant, 6>(&PLANT_OUTPUTS)?;
+    let controller_out = vrs_of::<Controller, 8>(&CONTROLLER_OUTPUTS)?;
+    let [plant_f] = vrs_of::<Plant, 1>(&["F"])?;
+    let [c_x, c_v] = vrs_of::<Controller, 2>(&["x", "v"])?;
+
+    let fail = |e: fmi2::ModelError| e.0;
+    let (t0, h, n) = (ex.start_time, ex.step_size, ex.steps);
+    let experiment = |m_tol: f64| fmi2::Experiment {
+        tolerance: ex.tolerance.unwrap_or(m_tol),
+        start_time: t0,
+    };
+    plant
+        .enter_initialization(experiment(Plant::DEFAULT_TOLERANCE))
+        .map_err(fail)?;
+    controller
+        .enter_initialization(experiment(Controller::DEFAULT_TOLERANCE))
+        .map_err(fail)?;
+    let exchange = |plant: &mut Plant, controller: &mut Controller| {
+        let mut row = [0.0; COLUMNS];
+        let (p, c) = row.split_at_mut(PLANT_OUTPUTS.len());
+        for (value, &vr) in p.iter_mut().zip(&plant_out) {
+            *value = plant.get_real(vr)?;
+        }
+        controller.set_real(c_x, p[0])?;
+        controller.set_real(c_v, p[1])?;
+        for (value, &vr) in c.iter_mut().zip(&controller_out) {
+            *value = controller.get_real(vr)?;
+        }
+        plant.set_real(plant_f, c[0])?;
+        Ok::<_, fmi2::ModelError>(row)
+    };
+    exchange(&mut plant, &mut controller).map_err(fail)?;
+    plant.exit_initialization().map_err(fail)?;
+    controller.exit_initialization().map_err(fail)?;
+
+    let mut record = Record::new(case.name.clone(), t0, h, n, Vec::new());
+    record.init_time = start.elapsed().as_secs_f64();
+    let mut warnings = Vec::new();
+    let step_failed = |e: fmi2::StepError| format!("{e:?}");
+    let loop_start = Instant::now();
+    for k in 0..n {
+        let t = t0 + k as f64 * h;
+        record.push(exchange(&mut plant, &mut controller).map_err(fail)?);
+        warnings.clear();
+        plant.do_step(t, h, &mut warnings).map_err(step_failed)?;
+        controller
+            .do_step(t, h, &mut warnings)
+            .map_err(step_failed)?;
+        record.warnings += usize::from(!warnings.is_empty());
+    }
+    record.push(exchange(&mut plant, &mut controller).map_err(fail)?);
+    record.loop_time = loop_start.elapsed().as_secs_f64();
+    record.steps = n;
+    record.t_end = t0 + n as f64 * h;
+    record.status = if record.warnings > 0 {
+        Status::Warning
+    } else {
+        Status::Ok
+    };
+    record.wall_time = start.elapsed().as_secs_f64();
+    Ok(record)
+}
