@@ -125,10 +125,12 @@ impl Plant {
         variables::find(interface::VARIABLES, vr).map_or("?", |v| v.name)
     }
 
-    /// Integrator tolerances on the scale of the mechanism: |x| ~ a tenth of the beams' length.
+    /// Integrator tolerances: relative, with an absolute floor far below any motion of
+    /// interest (a cantilever deflection u = 1e-5, and the velocity of that motion at ω_n), so
+    /// small vibrations get the requested accuracy too.
     fn integrator(tolerance: f64, mech: &Mechanism) -> DormandPrince<2> {
         let omega = (mech.suspension.linear_stiffness() / mech.m).sqrt();
-        let x_scale = 0.1 * mech.suspension.n_series as f64 * mech.suspension.l;
+        let x_scale = 1e-5 * mech.suspension.n_series as f64 * mech.suspension.l;
         let v_scale = omega * x_scale;
         let tolerance = Tolerance {
             relative: tolerance,

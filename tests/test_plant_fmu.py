@@ -7,10 +7,11 @@ Build first: ./build_fmu.sh.  Run: .venv/bin/python -m pytest tests/test_plant_f
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import math
+import pathlib
 import re
+import sys
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
@@ -37,7 +38,8 @@ from fmpy import calloc, free
 from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu
 
-import elastica_reference as ref
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import elastica_reference as ref  # noqa: E402  (the oracle beside this file)
 
 # ---------------------------------------------------------------------------------------------
 # Interface facts and defaults (SPEC.md) used as the user's expectations
@@ -499,6 +501,10 @@ def test_simulate_fmu_with_force_signal(plant_fmu):
     assert np.max(np.abs(result["x"] - y[:, 0])) <= 1e-6 * peak
     assert np.all(result["x"][result["time"] <= t_step] == 0.0)
     np.testing.assert_allclose(result["u_beam"], result["x"] / (4 * 125e-6), rtol=1e-14)
+    crank = ref.SliderCrank()
+    theta = [crank.theta_of_x(x) for x in result["x"][::10]]
+    np.testing.assert_allclose(result["theta"][::10], theta, rtol=0, atol=1e-9)
+    assert result["theta"][0] == pytest.approx(math.pi / 6, abs=1e-12)
 
 
 # =============================================================================================
@@ -523,7 +529,8 @@ def test_static_deflection_matches_oracle(open_plant, model, force):
 
     x_oracle = s.deflection_of_force(force)
     if model == ref.EXACT:  # physics.md section 3
-        assert abs(x_oracle) == pytest.approx(37.72e-6 if abs(force) < 300e-6 else 179.5e-6, abs=5e-9)
+        table_x = 37.72e-6 if abs(force) < 300e-6 else 179.5e-6
+        assert abs(x_oracle) == pytest.approx(table_x, abs=5e-9)
     assert out["x"] == pytest.approx(x_oracle, rel=1e-6)
     assert abs(out["v"]) < 1e-6 * abs(x_oracle) * math.sqrt(s.K / M_DEFAULT)
     assert out["F_spring"] == pytest.approx(force, rel=1e-6)
@@ -533,6 +540,23 @@ def test_static_deflection_matches_oracle(open_plant, model, force):
     assert out["sigma"] == pytest.approx(sigma, rel=1e-8)
     assert np.sign(out["sigma"]) == np.sign(out["x"]) == np.sign(force)
     assert out["theta"] == pytest.approx(crank.theta_of_x(out["x"]), abs=1e-9)
+
+
+OTHER_GEOMETRY = {"E": 160e9, "I": 5e-24, "L": 100e-6, "h": 2e-6, "n_series": 2, "n_parallel": 4}
+
+
+@pytest.mark.parametrize("model", MODELS, ids=["exact", "fit", "linear"])
+def test_static_deflection_with_other_geometry(open_plant, model):
+    """Every geometry parameter reaches the physics (u ~ 0.29 here)."""
+    s = ref.Suspension(model=model, **OTHER_GEOMETRY)
+    force = 300e-6
+    plant = open_plant()
+    plant.start(c=C_OVERDAMPED, stiffness_model=model, **OTHER_GEOMETRY)
+    _, values = plant.run(np.full(250, 1e-6), np.full(250, force))
+    out = dict(zip(OUTPUTS, values[-1]))
+    assert out["x"] == pytest.approx(s.deflection_of_force(force), rel=1e-6)
+    assert out["u_beam"] == pytest.approx(out["x"] / (2 * 100e-6), rel=1e-14)
+    assert out["sigma"] == pytest.approx(s.stress(out["x"]), rel=1e-8)
 
 
 # =============================================================================================
@@ -744,6 +768,9 @@ def test_non_finite_force_is_refused_and_state_kept(open_plant):
     plant.start()
     force = 20e-6
     _, before = plant.run_grid(0.5e-6, 10, [force] * 10)
+    with pytest.raises(FMICallException) as refused:  # how fmpy reports it
+        plant.fmu.setReal([plant.vr("F")], [NAN])
+    assert refused.value.status == fmi2Error and refused.value.function == "fmi2SetReal"
     for bad in (NAN, math.inf, -math.inf):
         assert plant.set_real_status(plant.vr("F"), bad) == fmi2Error
         assert_logged(plant, fmi2Error, "fmi2SetReal", "'F'")
@@ -958,7 +985,8 @@ def test_instantiate_refuses_wrong_guid_and_model_exchange(unzipdir, plant_md):
     try:
         resource = b"file:///nowhere"
         wrong_guid = b"{00000000-0000-0000-0000-000000000000}"
-        for kind, guid, fragment in ((1, wrong_guid, "GUID"), (0, plant_md.guid.encode(), "Co-Simulation")):
+        cases = ((1, wrong_guid, "GUID"), (0, plant_md.guid.encode(), "Co-Simulation"))
+        for kind, guid, fragment in cases:
             log.clear()
             c = fmu.fmi2Instantiate(b"bad", kind, guid, resource, ctypes.byref(callbacks), 0, 0)
             assert c is None, kind
@@ -1016,7 +1044,8 @@ def test_beyond_range_is_discarded_inside_the_step(open_plant, model):
             s, M_DEFAULT, C_DEFAULT, [ref.Segment(0.0, reached, BIG_FORCE)], (0.0, 0.0),
             [reached], x_scale=1e-4,
         )[0]
-        assert out["x"] == pytest.approx(y[0], rel=1e-6) and out["v"] == pytest.approx(y[1], rel=1e-6)
+        assert out["x"] == pytest.approx(y[0], rel=1e-6)
+        assert out["v"] == pytest.approx(y[1], rel=1e-6)
         assert out["F_spring"] == pytest.approx(s.spring_force(out["x"]), rel=1e-9)
     assert plant.fmu.getBooleanStatus(fmi2Terminated) is False
     # the failed step cannot be stepped over
@@ -1062,7 +1091,8 @@ def test_reset_after_discard_repeats_the_discard_exactly(open_plant):
         plant.start(stiffness_model=2)
         plant.set(F=BIG_FORCE)
         k, _, status = run_to_discard(plant, 0.25e-6)
-        outcomes.append((k, status, plant.fmu.getRealStatus(fmi2LastSuccessfulTime), plant.outputs()))
+        reached = plant.fmu.getRealStatus(fmi2LastSuccessfulTime)
+        outcomes.append((k, status, reached, plant.outputs()))
         plant.fmu.reset()
     assert outcomes[0] == outcomes[1] and outcomes[0][1] == fmi2Discard
 
@@ -1079,7 +1109,10 @@ def test_two_instances_are_independent(open_plant):
             plant.fmu.setReal([plant.vr("F")], [forces[k]])
             assert plant.do_step(k * 0.2e-6, 0.2e-6) in (fmi2OK, fmi2Warning)
             out.append(plant.fmu.getReal(plant.out_vrs))
-    for params, interleaved in (({"stiffness_model": 1}, va), ({"stiffness_model": 3, "c": 1e-6}, vb)):
+    for params, interleaved in (
+        ({"stiffness_model": 1}, va),
+        ({"stiffness_model": 3, "c": 1e-6}, vb),
+    ):
         alone = open_plant(name="alone")
         alone.start(**params)
         _, values = alone.run_grid(0.2e-6, 200, forces)

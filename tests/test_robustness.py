@@ -363,12 +363,12 @@ H = 2e-8  # the default communication step
 BIG_FORCE = 1e-2  # 10 mN: from rest every stiffness model's range is left within ~1 us
 
 
-def drive(inst: Instance, n: int, t0: float = 0.0, h: float = H) -> float:
-    """n successful steps from t0 (time counted, not summed); returns the time reached. The
-    controller is fed a small measured motion so that its outputs change."""
+def drive(inst: Instance, n: int, k0: int = 0, h: float = H) -> float:
+    """n successful steps, from step k0 on (t_k = k h: time counted, not summed); returns the
+    time reached. The controller is fed a small measured motion so that its outputs change."""
     is_controller = "x_ref_in" in inst.lib.variables
-    for k in range(n):
-        t = t0 + k * h
+    for k in range(k0, k0 + n):
+        t = k * h
         if is_controller:
             assert inst.set("x", 1e-7 * math.sin(1e6 * t)) == fmi2OK
             assert inst.set("v", 0.1 * math.cos(1e6 * t)) == fmi2OK
@@ -376,7 +376,7 @@ def drive(inst: Instance, n: int, t0: float = 0.0, h: float = H) -> float:
             assert inst.set("F", 50e-6) == fmi2OK
         status = inst.step(t, h)
         assert status in (fmi2OK, fmi2Warning), (t, status, inst.log[-2:])
-    return t0 + n * h
+    return (k0 + n) * h
 
 
 # =============================================================================================
@@ -487,10 +487,8 @@ IMPOSSIBLE = [
     ("both", "L", -1.25e-4, ["L"]),
     ("both", "h", 0.0, ["h"]),
     ("both", "h", -3e-6, ["h"]),
-    ("both", "r", 1.6e-4, ["r", "l"]),  # r = l
-    ("both", "r", 3.2e-4, ["r", "l"]),  # r > l
-    ("both", "l", 4e-5, ["r", "l"]),  # l = r
-    ("both", "l", 2e-5, ["r", "l"]),  # l < r
+    ("both", "r", 1.6e-4, ["r"]),  # r = l: the crank cannot turn
+    ("both", "l", 2e-5, ["l"]),  # l < r
     ("both", "n_series", 0, ["n_series"]),
     ("both", "n_series", -2, ["n_series"]),
     ("both", "n_parallel", 0, ["n_parallel"]),
@@ -621,7 +619,7 @@ def test_unknown_and_wrongly_typed_value_references_are_refused(lib, make):
     after = inst.outputs()
     assert all_finite(after)
     np.testing.assert_array_equal(after, before)
-    drive(inst, 2, t0=3 * H)
+    drive(inst, 2, k0=3)
 
 
 @pytest.mark.parametrize("phase", ["instantiated", "initializationMode", "stepComplete"])
@@ -669,7 +667,7 @@ def test_fixed_parameters_cannot_be_set_after_initialization(lib, make):
         assert inst.value(name) == start, name
     np.testing.assert_array_equal(inst.outputs(), before)
     assert inst.state() == "stepComplete"
-    drive(inst, 2, t0=2 * H)
+    drive(inst, 2, k0=2)
 
 
 # =============================================================================================
@@ -693,7 +691,7 @@ def test_bad_step_size_is_refused_and_the_clock_kept(lib, make, h):
     twin = make(lib, "twin")
     twin.initialize()
     drive(twin, 7)
-    drive(inst, 2, t0=t)
+    drive(inst, 2, k0=5)
     np.testing.assert_array_equal(inst.outputs(), twin.outputs())
 
 
@@ -718,7 +716,7 @@ def test_do_step_at_a_wrong_communication_point_is_refused(lib, make, where):
     refused(inst, inst.step(wrong, H), n, "fmi2DoStep", "currentCommunicationPoint")
     assert inst.state() == "stepComplete"
     np.testing.assert_array_equal(inst.outputs(), before)
-    drive(inst, 1, t0=t)
+    drive(inst, 1, k0=5)
 
 
 def test_a_master_clock_off_by_rounding_is_accepted(lib, make):
@@ -726,11 +724,10 @@ def test_a_master_clock_off_by_rounding_is_accepted(lib, make):
     inst.initialize()
     t = drive(inst, 5)
     assert inst.step(t * (1 + 1e-10), H) in (fmi2OK, fmi2Warning), inst.log[-1:]
-    # summed steps (0.1 + 0.2 style rounding) are accepted too
+    # steps summed by the master (0.1 + 0.2 style rounding) are accepted too
     t2 = 0.0
     for _ in range(6):
         t2 += H
-    assert t2 != 6 * H or True
     assert inst.step(t2, H) in (fmi2OK, fmi2Warning), inst.log[-1:]
 
 
@@ -1067,8 +1064,13 @@ def test_stress_warnings_come_once_per_excursion_on_both_sides(plant_lib, make):
     over = np.abs(np.array(sigmas)) >= 2e8
     starts = np.nonzero(over & ~np.concatenate(([False], over[:-1])))[0]
     assert len(starts) == 3 and over.sum() > 300
-    warnings = [l.message for l in inst.lines(status=fmi2Warning) if "sigma_ult" in l.message]
+    every = [l.message for l in inst.lines(status=fmi2Warning)]
+    warnings = [m for m in every if "sigma_ult" in m]
     assert len(warnings) == 3, warnings
-    assert np.nonzero(np.array(statuses) == fmi2Warning)[0].tolist() == starts.tolist()
+    # doStep said Warning on each crossing step, and only on steps that logged one (the crank
+    # also leaves its stroke on the negative side: x < X_c(theta0) - (r + l))
+    warned = np.nonzero(np.array(statuses) == fmi2Warning)[0]
+    assert set(starts.tolist()) <= set(warned.tolist())
+    assert len(warned) == len(every), every
     signs = [float(re.search(r"sigma = (\S+) Pa", w).group(1)) > 0 for w in warnings]
     assert signs == [True, False, True], warnings

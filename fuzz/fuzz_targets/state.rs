@@ -1,5 +1,118 @@
+//! Fuzz target: FMU-state decoding (`Instance::<M>::validate_state`, what
+//! `fmi2DeSerializeFMUstate` checks) for both models.
+//!
+//! Input: a mode byte, then bytes. Bit 0 of the mode picks the model (0 plant, 1 controller).
+//! Bit 1 picks what the bytes are: 0 a complete serialized state (frame, payload, checksum), so
+//! the framing is fuzzed; 1 only the payload, which this target frames with the right magic,
+//! version, GUID, length and checksum, so the models' own decoding is fuzzed past the checksum.
+//!
+//! Properties: decoding never panics; bytes that validate restore into an instance and save back
+//! to the very same bytes; a restored instance can be driven on (initialized, stepped, read)
+//! without panicking, and every Real it reads successfully is finite.
 #![no_main]
+
+use compliant_fmu::controller::Controller;
+use compliant_fmu::fmi2::instance::{Instance, Status, StatusKind};
+use compliant_fmu::fmi2::logger::Logger;
+use compliant_fmu::fmi2::state::State;
+use compliant_fmu::fmi2::{Kind, Model};
+use compliant_fmu::plant::Plant;
 use libfuzzer_sys::fuzz_target;
+
+/// The frame of `compliant_fmu::fmi2::bytes` around a payload, written independently.
+fn frame(guid: &str, payload: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(payload.len() + guid.len() + 32);
+    out.extend_from_slice(b"CFMUSTv\0");
+    out.extend_from_slice(&1u16.to_le_bytes());
+    out.extend_from_slice(&(guid.len() as u32).to_le_bytes());
+    out.extend_from_slice(guid.as_bytes());
+    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    out.extend_from_slice(payload);
+    let sum = out.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+fn check_reals<M: Model>(inst: &mut Instance<M>, when: &str) {
+    for v in M::VARIABLES.iter().filter(|v| v.kind == Kind::Real) {
+        let mut x = [0.0];
+        if inst.get_real(&[v.vr], &mut x) == Status::Ok {
+            assert!(x[0].is_finite(), "{when}: {} = {}", v.name, x[0]);
+        }
+    }
+}
+
+/// Drives a restored instance a little further along its life cycle.
+fn drive<M: Model>(inst: &mut Instance<M>) {
+    let status = |s: Status, what: &str| {
+        assert!(s != Status::Fatal, "{what} returned fmi2Fatal");
+        s
+    };
+    check_reals(inst, "restored");
+    if inst.state() == State::Instantiated {
+        status(inst.enter_initialization_mode(), "fmi2EnterInitializationMode");
+    }
+    if inst.state() == State::InitializationMode {
+        check_reals(inst, "initialization mode");
+        status(inst.exit_initialization_mode(), "fmi2ExitInitializationMode");
+    }
+    if inst.state() == State::StepComplete {
+        let t = inst
+            .real_status(StatusKind::LastSuccessfulTime)
+            .expect("the time of a stepComplete instance");
+        assert!(t.is_finite());
+        for k in 0..2 {
+            let h = 2e-8;
+            let s = status(inst.do_step(t + k as f64 * h, h), "fmi2DoStep");
+            check_reals(inst, "after a step");
+            if s != Status::Ok && s != Status::Warning {
+                break;
+            }
+        }
+    }
+}
+
+fn check<M: Model>(bytes: &[u8]) {
+    if Instance::<M>::validate_state(bytes).is_err() {
+        return;
+    }
+    // SAFETY: a NULL callback table is allowed: nothing is logged.
+    let logger = unsafe { Logger::new(std::ptr::null(), "fuzz", M::LOG_CATEGORIES, false) };
+    let mut inst = Instance::<M>::new(logger);
+    assert_eq!(
+        inst.restore_state("fmi2SetFMUstate", bytes),
+        Status::Ok,
+        "validated bytes are refused"
+    );
+    let again = inst.save_state().expect("a restored instance saves its state");
+    assert!(
+        again == bytes,
+        "validated bytes do not round-trip: {} bytes in, {} out, first difference at {:?}",
+        bytes.len(),
+        again.len(),
+        bytes.iter().zip(&again).position(|(a, b)| a != b)
+    );
+    drive(&mut inst);
+}
+
 fuzz_target!(|data: &[u8]| {
-    let _ = data;
+    let Some((&mode, body)) = data.split_first() else {
+        return;
+    };
+    let controller = mode & 1 != 0;
+    let framed;
+    let bytes = if mode & 2 != 0 {
+        let guid = if controller { Controller::GUID } else { Plant::GUID };
+        framed = frame(guid, body);
+        &framed[..]
+    } else {
+        body
+    };
+    if controller {
+        check::<Controller>(bytes);
+    } else {
+        check::<Plant>(bytes);
+    }
 });

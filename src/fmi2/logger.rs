@@ -74,8 +74,11 @@ impl Logger {
             categories,
             enabled: vec![logging_on; categories.len()],
         };
-        // Errors are reported even when debug logging is off, unless switched off by name.
-        logger.set_category("logStatusError", true);
+        // A status other than OK comes with its message (FMI 2.0 §2.1.3), so warnings, discards
+        // and errors are reported even when debug logging is off, unless switched off by name.
+        for category in ["logStatusError", "logStatusDiscard", "logStatusWarning"] {
+            logger.set_category(category, true);
+        }
         logger
     }
 
