@@ -19,7 +19,8 @@ for model in CompliantMechanism FeedbackLinearizingController; do
   stage=$(mktemp -d)
   mkdir -p "$stage/binaries/linux64"
   cp "modelDescription/$model.xml" "$stage/modelDescription.xml"
-  cp "target/release/lib${CRATE[$model]}.so" "$stage/binaries/linux64/$model.so"
+  # Debug info stays in target/ for profiling; the FMU carries the stripped binary.
+  strip --strip-debug -o "$stage/binaries/linux64/$model.so" "target/release/lib${CRATE[$model]}.so"
   rm -f "dist/$model.fmu"
   python3 - "$stage" "dist/$model.fmu" <<'PY'
 import os, sys, zipfile

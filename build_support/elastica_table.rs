@@ -9,7 +9,12 @@
 //! o = 0, 1, …), each split into `PER_OCTAVE` equal parts: they shrink towards u → 1 like the
 //! scale on which g varies there (∝ 1 − u), and the evaluator finds its sub-interval from the
 //! bits of v with no division or logarithm.
-//! plus the Chebyshev series of dg/dt (t ∈ [−1, 1] the local variable of each sub-interval).
+//!
+//! Alongside g come the Chebyshev series of its derivatives dg/dt, d²g/dt², d³g/dt³ and
+//! d⁴g/dt⁴ (t ∈ [−1, 1] the local variable of each sub-interval), obtained from g's
+//! coefficients by the standard derivative recurrence, one order at a time: they are the exact
+//! derivatives of the tabulated polynomial, so the evaluator's p(u) and its derivatives are one
+//! consistent function on each sub-interval (what a Taylor-series integrator needs).
 //! The values at the Chebyshev nodes come from the same exact solver as the library
 //! (`src/physics/elastica/exact.rs`, compiled here a second time), so the solver is written once.
 //!
@@ -101,7 +106,8 @@ pub fn table_source() -> io::Result<String> {
     }
     let intervals = OCTAVES * PER_OCTAVE;
     let mut g_rows = Vec::with_capacity(intervals);
-    let mut dg_rows = Vec::with_capacity(intervals);
+    // dg/dt, d²g/dt², d³g/dt³, d⁴g/dt⁴ per sub-interval
+    let mut dg_rows: [Vec<Vec<f64>>; 4] = std::array::from_fn(|_| Vec::with_capacity(intervals));
     let mut h_rows = Vec::with_capacity(intervals);
     for i in 0..intervals {
         let (o, k) = (i / PER_OCTAVE, i % PER_OCTAVE);
@@ -118,7 +124,11 @@ pub fn table_source() -> io::Result<String> {
             hw.push(e.w / (u * u));
         }
         let gc = cheb_coefficients(&g);
-        dg_rows.push(cheb_derivative(&gc));
+        let mut d = gc.clone();
+        for rows in dg_rows.iter_mut() {
+            d = cheb_derivative(&d);
+            rows.push(d.clone());
+        }
         g_rows.push(gc);
         h_rows.push(cheb_coefficients(&hw));
     }
@@ -136,12 +146,16 @@ pub fn table_source() -> io::Result<String> {
         "G_CHEB",
         &g_rows,
     )?;
-    write_array(
-        &mut out,
+    let names = ["DG_CHEB", "D2G_CHEB", "D3G_CHEB", "D4G_CHEB"];
+    let docs = [
         "Chebyshev coefficients of dg/dt (t the local variable in [−1, 1]).",
-        "DG_CHEB",
-        &dg_rows,
-    )?;
+        "Chebyshev coefficients of d²g/dt² (derivative recurrence on DG_CHEB).",
+        "Chebyshev coefficients of d³g/dt³ (derivative recurrence on D2G_CHEB).",
+        "Chebyshev coefficients of d⁴g/dt⁴ (derivative recurrence on D3G_CHEB).",
+    ];
+    for ((rows, name), doc) in dg_rows.iter().zip(names).zip(docs) {
+        write_array(&mut out, doc, name, rows)?;
+    }
     write_array(
         &mut out,
         "Chebyshev coefficients of h(u) = w / u² per sub-interval.",

@@ -209,6 +209,17 @@ pub fn generate(xml: &str, origin: &str) -> Result<String, String> {
         "pub mod vr {{\n    use crate::fmi2::ValueReference;\n{vr_consts}}}"
     )
     .unwrap();
+    let max_vr = seen.keys().next_back().copied().unwrap_or(0) as usize;
+    let mut index = vec![0u16; max_vr + 1];
+    for (i, v) in md.model_variables.variables.iter().enumerate() {
+        index[v.value_reference as usize] = (i + 1) as u16;
+    }
+    writeln!(
+        out,
+        "/// Position + 1 in `VARIABLES` of each value reference (0: none)."
+    )
+    .unwrap();
+    writeln!(out, "pub static VR_INDEX: &[u16] = &{index:?};").unwrap();
     writeln!(
         out,
         "/// Every variable of the model description, in its order."

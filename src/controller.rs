@@ -111,11 +111,14 @@ pub struct Controller {
     external: ExternalReference,
     /// Outputs for the current inputs (None: to be computed).
     outputs: Option<Outputs>,
+    /// The last profile reference evaluated, (t [s], reference): a cache.
+    reference_memo: (f64, Reference),
 }
 
 impl Controller {
     fn name(vr: ValueReference) -> &'static str {
-        variables::find(interface::VARIABLES, vr).map_or("?", |v| v.name)
+        variables::find_indexed(interface::VARIABLES, interface::VR_INDEX, vr)
+            .map_or("?", |v| v.name)
     }
 
     fn parameters_changed(&mut self) {
@@ -138,14 +141,40 @@ impl Controller {
         let (t, h, inputs, state, t0) =
             (self.t, self.h_next, self.inputs, self.state, self.t_start);
         let mut external = self.external;
+        let memo = self.reference_memo;
+        let mut new_memo = memo;
         let built = self.built()?;
+        let limit = built.spring.x_limit();
+        if inputs.x.abs() > limit {
+            return Err(ModelError(format!(
+                "input x = {:e} m is beyond the controller's stiffness model (|x| <= {limit:e} m)",
+                inputs.x
+            )));
+        }
         let (x_min, x_max) = built.crank.x_range();
         let command = match &built.profile {
             Some(profile) => {
-                let reference = |s: f64| profile.reference(&built.crank, s - t0);
-                built
-                    .law
-                    .command(&built.spring, &reference, &state, t, h, inputs.x, inputs.v)?
+                // The law looks at t, t + h/2 and t + h; the next step starts at this t + h.
+                let memo = std::cell::Cell::new(memo);
+                let reference = |s: f64| match memo.get() {
+                    (at, r) if at == s => r,
+                    _ => {
+                        let r = profile.reference(&built.crank, s - t0);
+                        memo.set((s, r));
+                        r
+                    }
+                };
+                let command = built.law.command(
+                    &built.spring,
+                    &reference,
+                    &state,
+                    t,
+                    h,
+                    inputs.x,
+                    inputs.v,
+                )?;
+                new_memo = memo.get();
+                command
             }
             None => {
                 let mut r = inputs.external;
@@ -168,6 +197,7 @@ impl Controller {
             external,
         };
         self.outputs = Some(outputs);
+        self.reference_memo = new_memo;
         Ok(outputs)
     }
 
@@ -192,6 +222,7 @@ impl Model for Controller {
     const MODEL_IDENTIFIER: &'static str = interface::MODEL_IDENTIFIER;
     const GUID: &'static str = interface::GUID;
     const VARIABLES: &'static [Variable] = interface::VARIABLES;
+    const VR_INDEX: &'static [u16] = interface::VR_INDEX;
     const LOG_CATEGORIES: &'static [&'static str] = interface::LOG_CATEGORIES;
     const DEFAULT_TOLERANCE: f64 = interface::DEFAULT_TOLERANCE;
 
@@ -250,6 +281,7 @@ impl Model for Controller {
             state: LawState::default(),
             external: ExternalReference::default(),
             outputs: None,
+            reference_memo: (f64::NAN, Reference::default()),
         }
     }
 
@@ -282,9 +314,33 @@ impl Model for Controller {
     }
 
     fn get_real(&mut self, vr: ValueReference) -> Result<f64, ModelError> {
+        if matches!(
+            vr,
+            vr::F
+                | vr::x_ref
+                | vr::v_ref
+                | vr::a_ref
+                | vr::theta_ref
+                | vr::theta
+                | vr::e_x
+                | vr::e_theta
+        ) {
+            let o = self.outputs()?;
+            let c = &o.command;
+            return Ok(match vr {
+                vr::F => c.f,
+                vr::x_ref => c.reference.x,
+                vr::v_ref => c.reference.v,
+                vr::a_ref => c.reference.a,
+                vr::theta_ref => c.reference.theta,
+                vr::theta => o.theta,
+                vr::e_x => c.e_x,
+                _ => c.reference.theta - o.theta,
+            });
+        }
         let p = &self.parameters;
         let inputs = self.inputs;
-        let direct = match vr {
+        match vr {
             vr::x => Some(inputs.x),
             vr::v => Some(inputs.v),
             vr::x_ref_in => Some(inputs.external.x),
@@ -297,27 +353,8 @@ impl Model for Controller {
             vr::F_max => Some(p.limits.f_max),
             vr::T_s => Some(p.t_s),
             _ => p.mechanism.get_real(Self::name(vr)),
-        };
-        if let Some(value) = direct {
-            return Ok(value);
         }
-        let o = self.outputs()?;
-        let c = &o.command;
-        Ok(match vr {
-            vr::F => c.f,
-            vr::x_ref => c.reference.x,
-            vr::v_ref => c.reference.v,
-            vr::a_ref => c.reference.a,
-            vr::theta_ref => c.reference.theta,
-            vr::theta => o.theta,
-            vr::e_x => c.e_x,
-            vr::e_theta => c.reference.theta - o.theta,
-            _ => {
-                return Err(ModelError(format!(
-                    "value reference {vr} is not a Real of this model"
-                )));
-            }
-        })
+        .ok_or_else(|| ModelError(format!("value reference {vr} is not a Real of this model")))
     }
 
     fn set_integer(&mut self, vr: ValueReference, value: i32) -> Result<(), ModelError> {
@@ -495,7 +532,7 @@ impl Model for Controller {
     }
 
     fn do_step(&mut self, t: f64, h: f64, _warnings: &mut Vec<String>) -> Result<(), StepError> {
-        let outputs = self.outputs().map_err(|e| StepError::Error(e.0))?;
+        let outputs = self.outputs().map_err(|e| StepError::Refused(e.0))?;
         let built = self
             .built
             .as_ref()

@@ -122,7 +122,8 @@ pub struct Plant {
 
 impl Plant {
     fn table_name(vr: ValueReference) -> &'static str {
-        variables::find(interface::VARIABLES, vr).map_or("?", |v| v.name)
+        variables::find_indexed(interface::VARIABLES, interface::VR_INDEX, vr)
+            .map_or("?", |v| v.name)
     }
 
     /// Integrator tolerances: relative, with an absolute floor far below any motion of
@@ -188,6 +189,7 @@ impl Model for Plant {
     const MODEL_IDENTIFIER: &'static str = interface::MODEL_IDENTIFIER;
     const GUID: &'static str = interface::GUID;
     const VARIABLES: &'static [Variable] = interface::VARIABLES;
+    const VR_INDEX: &'static [u16] = interface::VR_INDEX;
     const LOG_CATEGORIES: &'static [&'static str] = interface::LOG_CATEGORIES;
     const DEFAULT_TOLERANCE: f64 = interface::DEFAULT_TOLERANCE;
 
@@ -244,29 +246,26 @@ impl Model for Plant {
 
     fn get_real(&mut self, vr: ValueReference) -> Result<f64, ModelError> {
         match vr {
+            vr::x => return Ok(self.y[0]),
+            vr::v => return Ok(self.y[1]),
+            vr::theta | vr::F_spring | vr::u_beam | vr::sigma => {
+                let o = self.current_outputs()?;
+                return Ok(match vr {
+                    vr::theta => o.theta,
+                    vr::F_spring => o.f_spring,
+                    vr::u_beam => o.u_beam,
+                    _ => o.sigma,
+                });
+            }
             vr::F => return Ok(self.f),
             vr::x0 => return Ok(self.x0),
             vr::v0 => return Ok(self.v0),
             vr::sigma_ult => return Ok(self.sigma_ult),
-            vr::x => return Ok(self.y[0]),
-            vr::v => return Ok(self.y[1]),
             _ => {}
         }
-        if let Some(p) = self.parameters.get_real(Self::table_name(vr)) {
-            return Ok(p);
-        }
-        let o = self.current_outputs()?;
-        Ok(match vr {
-            vr::theta => o.theta,
-            vr::F_spring => o.f_spring,
-            vr::u_beam => o.u_beam,
-            vr::sigma => o.sigma,
-            _ => {
-                return Err(ModelError(format!(
-                    "value reference {vr} is not a Real of this model"
-                )));
-            }
-        })
+        self.parameters
+            .get_real(Self::table_name(vr))
+            .ok_or_else(|| ModelError(format!("value reference {vr} is not a Real of this model")))
     }
 
     fn set_integer(&mut self, vr: ValueReference, value: i32) -> Result<(), ModelError> {

@@ -120,3 +120,21 @@ def test_a_name_the_fmu_does_not_have_is_refused(native, plant_fmu, controller_f
     )
     assert done.returncode == 2
     assert "has no variable 'no_such'" in done.stderr
+
+
+def test_a_run_that_fails_ends_like_the_python_master(native, plant_fmu, controller_fmu, tmp_path):
+    """A plant 7x softer than the controller's model overshoots until the controller's spring
+    model refuses x: fmi2GetReal returns fmi2Error. Both masters keep the samples up to the last
+    completed communication point and report the same status, time and step."""
+    csv = tmp_path / "fail.csv"
+    case = str(ROOT / "cases" / "case2.json")
+    cmd = [native, case, "--set", "plant.E=2e10", "--stop-time", "4e-5",
+           "--plant", plant_fmu, "--controller", controller_fmu, "--csv", str(csv)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done.stderr
+    result = run_case(case, plant_fmu, controller_fmu, overrides={"plant": {"E": 2e10}}, stop_time=4e-5)
+    assert result.status == "Error" and 0 < result.steps < 2000
+    head = f"case2: Error at t = {result.t_end:.6g} s after {result.steps}/2000 steps of 2e-08 s"
+    assert done.stdout.startswith(head), done.stdout
+    assert f"fmi2GetReal failed during stepping in step {result.steps}" in done.stdout
+    assert_same_columns(csv, result)

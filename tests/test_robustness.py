@@ -16,8 +16,8 @@ the instance goes on. Covered, for both FMUs and table-driven:
   sigma_ult (one warning per excursion), in the directions tests/test_plant_fmu.py does not drive.
 
 The harness here (Library, Instance) talks to the FMUs through fmpy's FMU2Slave function table
-with the raw fmi2Xxx functions, so every status comes back as returned; log lines are captured
-through fmpy's native logger proxy. tests/test_fmu_state.py imports it.
+with the raw fmi2Xxx functions, so every status comes back as returned; each instance captures
+its own log lines. tests/test_fmu_state.py imports it.
 
 Build first: ./build_fmu.sh.  Run: .venv/bin/python -m pytest tests/test_robustness.py -q
 """
@@ -59,7 +59,6 @@ from fmpy.fmi2 import (
     fmi2ValueReference,
     fmi2Warning,
 )
-from fmpy.logging import addLoggerProxy
 
 NAN = math.nan
 INF = math.inf
@@ -67,6 +66,18 @@ INF = math.inf
 # =============================================================================================
 # Harness
 # =============================================================================================
+
+
+# The logger as these FMUs call it: logger(env, instanceName, status, category, "%s", text).
+# fmpy's native proxy (fmpy.logging.addLoggerProxy) would format any variadic message, but it
+# keeps a single logger for the whole process (the last one registered receives every line of
+# every instance), so each instance here has its own callback that takes the first variadic
+# argument as a sixth parameter (passed in the same register either way on x86-64 and
+# aarch64 Linux).
+LOGGER_WITH_ONE_ARGUMENT = ctypes.CFUNCTYPE(
+    None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p,
+    ctypes.c_char_p,
+)
 
 
 @dataclass(frozen=True)
@@ -92,7 +103,7 @@ class Library:
             modelIdentifier=self.identifier,
             instanceName="library",
         )
-        self.resources = pathlib.Path(unzipdir, "resources").as_uri().encode()
+        self.resources = pathlib.Path(unzipdir, "resources").resolve().as_uri().encode()
 
     def names(self, causality: str, type_: str | None = None) -> list[str]:
         return [
@@ -126,20 +137,27 @@ class Instance:
         self.log: list[LogLine] = []
         self.freed = False
 
-        def logger(_env, _instance, status, category, message):
+        def logger(_env, _instance, status, category, fmt, first):
+            fmt = fmt or b""
+            # These FMUs call the logger with the format "%s" and the text (README: FMI
+            # behaviour); any other format is recorded as it is, unformatted, and flagged.
+            text = (first or b"") if fmt == b"%s" else fmt
+            if fmt != b"%s":
+                self.formats.append(fmt)
             self.log.append(
                 LogLine(
                     int(status),
                     (category or b"").decode("utf-8", "replace"),
-                    (message or b"").decode("utf-8", "replace"),
+                    text.decode("utf-8", "replace"),
                 )
             )
 
+        self.formats: list[bytes] = []
+        self._logger = LOGGER_WITH_ONE_ARGUMENT(logger)  # must outlive the instance
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.logger = ctypes.cast(self._logger, fmi2CallbackLoggerTYPE)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(cb))  # formats the variadic message natively
         self._callbacks = cb  # must outlive the instance
         self.c = lib.api.fmi2Instantiate(
             name.encode(),
@@ -357,6 +375,8 @@ def make():
     yield factory
     for inst in made:
         inst.free()
+    formats = {f for inst in made for f in inst.formats}
+    assert not formats, f"the logger was called with formats other than %s: {formats}"
 
 
 H = 2e-8  # the default communication step
@@ -393,19 +413,20 @@ def good_value(lib: Library, name: str) -> float:
             "v_ref_in": 1e-3, "a_ref_in": 1.0, "Ki": 1e9}[name]
 
 
-def settable_reals(identifier_lib: str):
-    """(fmu, name) of every Real that is an input or a parameter, from the XML."""
-    root = pathlib.Path(__file__).resolve().parent.parent / "modelDescription"
-    for fmu, xml in (("plant", "CompliantMechanism.xml"), ("controller", "FeedbackLinearizingController.xml")):
-        if fmu != identifier_lib:
-            continue
-        md = read_model_description(str(root / xml))
-        for v in md.modelVariables:
-            if v.type == "Real" and v.causality in ("input", "parameter"):
-                yield v.name
+XML = pathlib.Path(__file__).resolve().parent.parent / "modelDescription"
 
 
-SETTABLE = [(f, n) for f in ("plant", "controller") for n in settable_reals(f)]
+def settable_reals(xml: str) -> list[str]:
+    """Every Real input and parameter of a model description (parametrization needs them at
+    collection time, so they come from the XML sources, which the FMUs ship unchanged)."""
+    md = read_model_description(str(XML / xml))
+    return [v.name for v in md.modelVariables
+            if v.type == "Real" and v.causality in ("input", "parameter")]
+
+
+SETTABLE = [("plant", n) for n in settable_reals("CompliantMechanism.xml")] + [
+    ("controller", n) for n in settable_reals("FeedbackLinearizingController.xml")
+]
 
 
 @pytest.mark.parametrize("bad", [NAN, INF, -INF], ids=["nan", "+inf", "-inf"])
@@ -860,9 +881,6 @@ class StateMachineCase:
                 t += h
             assert status == fmi2Discard
             t = inst.last_successful_time()
-        if self.target == ERR:  # only the controller can: a measurement its model cannot take
-            assert inst.set("x", 1e-3) == fmi2OK
-            assert inst.step(t, H) == fmi2Error
         assert inst.state() == self.target
         return inst, t
 
@@ -940,7 +958,9 @@ class StateMachineCase:
 
 STATE_CASES = [
     ("plant", s) for s in (I, INIT, DONE, FAILED, TERM)
-] + [("controller", s) for s in (I, INIT, DONE, TERM, ERR)]
+] + [("controller", s) for s in (I, INIT, DONE, TERM)]
+# The error state is never entered from outside: a step these models cannot take is refused
+# (fmi2Error, nothing changed) or discarded (fmi2Discard, stepFailed).
 
 
 @pytest.mark.parametrize("fmu, state", STATE_CASES, ids=[f"{f}-{s}" for f, s in STATE_CASES])
@@ -982,17 +1002,30 @@ def test_free_instance_is_accepted_in_every_state(request, make, fmu, state):
     assert not [l for l in inst.lines(n) if "not allowed" in l.message]
 
 
+def test_unknown_log_category_is_refused_with_the_declared_ones(lib, make):
+    inst = make(lib)
+    n = inst.mark()
+    message = refused(inst, inst.categories("logStatusError", "logEverything"), n,
+                      "fmi2SetDebugLogging", "'logEverything'")
+    declared = [c.name for c in lib.md.logCategories]
+    assert len(declared) == 4 and all(c in message for c in declared), message
+    assert inst.state() == "instantiated"
+    # errors are still logged afterwards
+    n = inst.mark()
+    refused(inst, inst.step(0.0, H), n, "fmi2DoStep")
+
+
 def test_platform_and_version(lib):
     assert lib.api.fmi2GetVersion() == b"2.0"
     assert lib.api.fmi2GetTypesPlatform() == b"default"
 
 
-def test_null_and_freed_components_are_refused_without_a_crash(lib, make):
-    api = lib.api
-    for c in (None,):
-        assert api._functions["fmi2DoStep"](c, 0.0, H, fmi2True) == fmi2Error
-        assert api._functions["fmi2EnterInitializationMode"](c) == fmi2Error
-        api._functions["fmi2FreeInstance"](c)  # must not crash
+def test_null_component_and_null_arrays_are_refused_without_a_crash(lib, make):
+    raw = lib.api._functions  # the bare C functions, without fmpy's status check
+    assert raw["fmi2DoStep"](None, 0.0, H, fmi2True) == fmi2Error
+    assert raw["fmi2EnterInitializationMode"](None) == fmi2Error
+    assert raw["fmi2GetReal"](None, None, 0, None) == fmi2Error
+    raw["fmi2FreeInstance"](None)  # must not crash
     # NULL arrays with n > 0 are refused with a line
     inst = make(lib)
     inst.initialize()
@@ -1048,8 +1081,8 @@ def test_pushing_back_beyond_the_range_is_discarded_and_the_state_stays_finite(
 
 def test_stress_warnings_come_once_per_excursion_on_both_sides(plant_lib, make):
     """Overdamped shuttle pushed out, released, pulled the other way, released, pushed again:
-    three excursions beyond sigma_ult (two positive, one negative), three warnings, each on the
-    step that crossed, each doStep returning fmi2Warning exactly there."""
+    three excursions beyond sigma_ult (two positive, one negative), three warnings, each with
+    the sign of the stress, each on the step that crossed, which returned fmi2Warning."""
     inst = make(plant_lib)
     inst.initialize({"c": 2e-5, "sigma_ult": 2e8})
     assert inst.categories("logStatusWarning") == fmi2OK

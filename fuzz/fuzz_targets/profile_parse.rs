@@ -42,7 +42,11 @@ fn check_error(text: &str, e: &ProfileError) {
         e.position,
         &text[e.position..]
     );
-    assert!(!e.message.is_empty(), "error without a message at {}", e.position);
+    assert!(
+        !e.message.is_empty(),
+        "error without a message at {}",
+        e.position
+    );
     let shown = e.to_string();
     assert!(
         shown.contains(&format!("position {}", e.position)),
@@ -53,14 +57,25 @@ fn check_error(text: &str, e: &ProfileError) {
 fn check_profile(theta0: f64, p: &Profile) {
     assert_eq!(p.theta0().to_bits(), theta0.to_bits());
     let duration = p.duration();
-    assert!(duration.is_finite() && duration > 0.0, "duration {duration}");
-    let mut t_end = 0.0;
+    assert!(
+        duration.is_finite() && duration > 0.0,
+        "duration {duration}"
+    );
+    let mut t_end = 0.0_f64;
     let mut theta_end = theta0;
     for s in p.segments() {
-        assert_eq!(s.t_start.to_bits(), t_end.to_bits(), "segments are not contiguous");
+        assert_eq!(
+            s.t_start.to_bits(),
+            t_end.to_bits(),
+            "segments are not contiguous"
+        );
         assert_eq!(s.theta_start.to_bits(), theta_end.to_bits(), "angle jumps");
         assert!(s.duration.is_finite() && s.duration > 0.0);
-        assert!(s.theta_end > 0.0 && s.theta_end < PI, "theta_end {}", s.theta_end);
+        assert!(
+            s.theta_end > 0.0 && s.theta_end < PI,
+            "theta_end {}",
+            s.theta_end
+        );
         t_end += s.duration;
         theta_end = s.theta_end;
     }
@@ -97,7 +112,10 @@ fuzz_target!(|data: &[u8]| {
     match Profile::parse(&text, theta0) {
         Ok(profile) => check_profile(theta0, &profile),
         Err(e) => {
-            assert!(Profile::preset(&text).is_none(), "preset {text:?} refused: {e}");
+            assert!(
+                Profile::preset(&text).is_none(),
+                "preset {text:?} refused: {e}"
+            );
             check_error(&text, &e);
         }
     }

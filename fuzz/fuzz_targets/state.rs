@@ -52,11 +52,17 @@ fn drive<M: Model>(inst: &mut Instance<M>) {
     };
     check_reals(inst, "restored");
     if inst.state() == State::Instantiated {
-        status(inst.enter_initialization_mode(), "fmi2EnterInitializationMode");
+        status(
+            inst.enter_initialization_mode(),
+            "fmi2EnterInitializationMode",
+        );
     }
     if inst.state() == State::InitializationMode {
         check_reals(inst, "initialization mode");
-        status(inst.exit_initialization_mode(), "fmi2ExitInitializationMode");
+        status(
+            inst.exit_initialization_mode(),
+            "fmi2ExitInitializationMode",
+        );
     }
     if inst.state() == State::StepComplete {
         let t = inst
@@ -86,7 +92,9 @@ fn check<M: Model>(bytes: &[u8]) {
         Status::Ok,
         "validated bytes are refused"
     );
-    let again = inst.save_state().expect("a restored instance saves its state");
+    let again = inst
+        .save_state()
+        .expect("a restored instance saves its state");
     assert!(
         again == bytes,
         "validated bytes do not round-trip: {} bytes in, {} out, first difference at {:?}",
@@ -104,7 +112,11 @@ fuzz_target!(|data: &[u8]| {
     let controller = mode & 1 != 0;
     let framed;
     let bytes = if mode & 2 != 0 {
-        let guid = if controller { Controller::GUID } else { Plant::GUID };
+        let guid = if controller {
+            Controller::GUID
+        } else {
+            Plant::GUID
+        };
         framed = frame(guid, body);
         &framed[..]
     } else {

@@ -3,7 +3,7 @@ write to simulate the sampled-data loop of this product. It is the baseline the 
 timed against, so it computes the same thing:
 
 - the plant m x'' + c x' + k_NF(x) = F (the paper's Eq. 18) with the exact elastica k_NF:
-  p(u) from the elliptic-integral solution (scipy.special), tabulated once on a fine grid of u
+  p(u) from the elliptic-integral solution (scipy.special, Carlson forms), tabulated once on a fine grid of u
   as G(u) = p (1 - u)^2 / u (smooth up to u -> 1) and interpolated by a cubic spline, evaluated
   by a scalar Horner step inside the right-hand side;
 - the force held over each communication step h: `scipy.integrate.solve_ivp` with RK45
@@ -39,7 +39,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
-from scipy.special import ellipe, ellipeinc, ellipk, ellipkinc
+from scipy.special import elliprd, elliprf
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DEG = math.pi / 180.0
@@ -86,14 +86,22 @@ def start_values(model: str) -> dict:
 
 
 def elastica_u_p(phi0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(u, p) of the cantilever with tip angle phi0 in (0, pi/2) (physics.md §1). K - F(theta1)
-    and E - E(theta1) are taken through the complementary amplitude psi (tan theta1 tan psi =
-    1/k'), which keeps their full relative precision for small phi0."""
-    m = (1.0 + np.sin(phi0)) / 2.0
-    theta1 = np.arcsin(1.0 / np.sqrt(1.0 + np.sin(phi0)))
-    psi = np.arctan(1.0 / (np.sqrt(1.0 - m) * np.tan(theta1)))
-    sqrt_p = ellipkinc(psi, m)  # = K(m) - F(theta1 | m)
-    e_diff = ellipeinc(psi, m) - m * np.sin(theta1) * np.sin(psi)  # = E(m) - E(theta1 | m)
+    """(u, p) of the cantilever with tip angle phi0 in (0, pi/2) (physics.md §1).
+
+    With s = sin phi0, c = cos phi0: m = k^2 = (1 + s)/2, k'^2 = c^2 / (2 (1 + s)), and the
+    complementary amplitude psi of theta1 (tan theta1 tan psi = 1/k') has sin psi = sqrt(2s/(1+s)),
+    cos psi = c/(1+s). Then K - F(theta1) = F(psi) and E - E(theta1) = E(psi) - m sin theta1 sin psi
+    (Legendre's addition formulas), and F, E are Carlson's R_F, R_D with 1 - m sin^2 psi =
+    c^2/(1+s): every argument is formed without cancellation, also as phi0 -> pi/2 (k' -> 0)."""
+    s, c = np.sin(phi0), np.cos(phi0)
+    m = (1.0 + s) / 2.0
+    sin_psi = np.sqrt(2.0 * s / (1.0 + s))
+    x = (c / (1.0 + s)) ** 2
+    y = c * c / (1.0 + s)
+    rf = elliprf(x, y, 1.0)
+    sqrt_p = sin_psi * rf  # = K(m) - F(theta1 | m)
+    e_psi = sin_psi * rf - m / 3.0 * sin_psi**3 * elliprd(x, y, 1.0)
+    e_diff = e_psi - m * sin_psi / np.sqrt(1.0 + s)  # = E(m) - E(theta1 | m)
     return 1.0 - 2.0 / sqrt_p * e_diff, sqrt_p * sqrt_p
 
 
@@ -123,6 +131,7 @@ class ElasticaTable:
         g[0] = 3.0
         g[1:] = p[1:] * (1.0 - u[1:]) ** 2 / u[1:]
         spline = CubicSpline(u, g, bc_type=((1, -6.0), "not-a-knot"))
+        self.spline = spline
         self.knots = u.tolist()
         self.coef = [tuple(spline.c[:, i]) for i in range(n - 1)]
         self.u_max = u_max
@@ -139,6 +148,14 @@ class ElasticaTable:
         c3, c2, c1, c0 = self.coef[i]
         g = ((c3 * d + c2) * d + c1) * d + c0
         p = g * a / ((1.0 - a) * (1.0 - a))
+        return -p if u < 0.0 else p
+
+    def p_scipy(self, u: float) -> float:
+        """The same p(u), through the CubicSpline object's own (vectorized) call."""
+        a = abs(u)
+        if a > self.u_max:
+            raise ValueError(f"u = {u} is beyond the table (|u| <= {self.u_max})")
+        p = float(self.spline(a)) * a / ((1.0 - a) * (1.0 - a))
         return -p if u < 0.0 else p
 
     def max_relative_error(self, samples: int = 2000, top: float = 0.95) -> float:
@@ -294,7 +311,7 @@ class Profile:
 # The closed loop
 
 
-def simulate(case: dict, rtol: float, table: ElasticaTable) -> dict:
+def simulate(case: dict, rtol: float, table: ElasticaTable, spline_call: bool = False) -> dict:
     plant = start_values("CompliantMechanism")
     plant.update(case.get("plant", {}))
     ctrl = start_values("FeedbackLinearizingController")
@@ -306,7 +323,7 @@ def simulate(case: dict, rtol: float, table: ElasticaTable) -> dict:
     def spring(params):
         scale = params["n_parallel"] * params["E"] * params["I"] / params["L"] ** 2
         x_per_u = params["n_series"] * params["L"]
-        p_of_u = table.p
+        p_of_u = table.p_scipy if spline_call else table.p
         return lambda x: scale * p_of_u(x / x_per_u)
 
     if plant["stiffness_model"] != 1 or ctrl["stiffness_model"] != 1:
@@ -404,6 +421,8 @@ def main() -> None:
     ap.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance of RK45 (default: the FMU's 1e-9)")
     ap.add_argument("--fmu", help="the native master's CSV of the same case")
     ap.add_argument("--reference", help="the native master's CSV at a tight tolerance")
+    ap.add_argument("--spline-call", action="store_true",
+                    help="evaluate p(u) through the CubicSpline object instead of the scalar Horner step")
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON line")
     args = ap.parse_args()
     with open(args.case, encoding="utf-8") as f:
@@ -412,11 +431,11 @@ def main() -> None:
     t = time.perf_counter()
     table = ElasticaTable()
     table_time = time.perf_counter() - t
-    sim = simulate(case, args.rtol, table)
+    sim = simulate(case, args.rtol, table, args.spline_call)
     mask = np.minimum(sim["theta_ref"], math.pi - sim["theta_ref"]) >= math.radians(15.0)
     res = {
         "steps": sim["steps"], "loop_time": sim["loop_time"], "rhs_evaluations": sim["rhs_evaluations"],
-        "rtol": args.rtol, "table_time": table_time, "table_max_rel_error": table.max_relative_error(),
+        "rtol": args.rtol, "spline_call": args.spline_call, "table_time": table_time, "table_max_rel_error": table.max_relative_error(),
         "peak_x_um": float(np.max(np.abs(sim["x"])) * 1e6),
         "max_e_theta_deg": float(math.degrees(np.max(np.abs(sim["e_theta"][mask])))),
     }

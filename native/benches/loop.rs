@@ -324,7 +324,9 @@ impl Bench {
     // 3. the closed loop: native master against the monolithic floor
 
     fn closed_loop(&mut self) {
-        println!("\n[3] case2 closed loop (7500 steps of 20 ns), native master vs the monolithic floor");
+        println!(
+            "\n[3] case2 closed loop (7500 steps of 20 ns), native master vs the monolithic floor"
+        );
         let runs = if self.quick { 5 } else { 11 };
         let ex = self.experiment(&self.case2);
         let mut native = Vec::new();
@@ -371,7 +373,8 @@ impl Bench {
             let runs = 5;
             let (mut l, mut w) = (Vec::new(), Vec::new());
             for _ in 0..runs {
-                let r = master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
+                let r =
+                    master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
                 l.push(r.loop_time);
                 w.push(r.wall_time);
             }
@@ -395,7 +398,9 @@ impl Bench {
     // 4. scipy
 
     fn scipy(&mut self) {
-        println!("\n[4] case2 in Python/scipy (native/baseline/scipy_loop.py) vs the native master");
+        println!(
+            "\n[4] case2 in Python/scipy (native/baseline/scipy_loop.py) vs the native master"
+        );
         let (native, _) = self.native_loop();
         let r = master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
         let fmu_csv = self.write(&r, "case2_native.csv");
@@ -414,7 +419,11 @@ impl Bench {
             ref_csv.to_str().unwrap_or_default(),
             "--json",
         ];
-        match self.python_json(&args) {
+        let result = self.python_json(&args);
+        let mut call_args = args.to_vec();
+        call_args.push("--spline-call");
+        let spline_call = self.python_json(&call_args);
+        match result {
             Ok(v) => {
                 let get = |k: &str| v.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
                 let scipy_loop = get("loop_time");
@@ -438,8 +447,10 @@ impl Bench {
                     get("scipy_f_error"),
                     get("fmu_f_error")
                 );
-                let as_accurate = get("scipy_x_error") <= get("fmu_x_error")
-                    && get("scipy_e_theta_error_deg") <= get("fmu_e_theta_error_deg");
+                // Equal or better, where "equal" allows for the round-off floor both sit on when
+                // the integrators are exact to working precision (1e-12 of the peak, 1e-9 deg).
+                let as_accurate = get("scipy_x_error") <= get("fmu_x_error").max(1e-12)
+                    && get("scipy_e_theta_error_deg") <= get("fmu_e_theta_error_deg").max(1e-9);
                 self.figure(
                     "scipy accuracy vs FMU (x, e_theta vs tol-1e-12 reference)",
                     format!(
@@ -449,15 +460,36 @@ impl Bench {
                         get("scipy_e_theta_error_deg"),
                         get("fmu_e_theta_error_deg")
                     ),
-                    "scipy <= FMU",
+                    "scipy <= FMU*",
                     Some(as_accurate),
                 );
                 self.figure(
                     "case2 scipy loop / native master loop",
-                    format!("{:.0}x ({:.3} s vs {})", scipy_loop / native, scipy_loop, ms(native)),
+                    format!(
+                        "{:.0}x ({:.3} s vs {})",
+                        scipy_loop / native,
+                        scipy_loop,
+                        ms(native)
+                    ),
                     ">= 100x",
                     Some(scipy_loop / native >= 100.0),
                 );
+                if let Ok(c) = spline_call {
+                    let t = c
+                        .get("loop_time")
+                        .and_then(Value::as_f64)
+                        .unwrap_or(f64::NAN);
+                    println!(
+                        "  scipy with p(u) through the CubicSpline object's call: loop {t:.3} s = {:.0}x the native master",
+                        t / native
+                    );
+                    self.figure(
+                        "  same, p(u) by CubicSpline.__call__ (info)",
+                        format!("{:.0}x ({t:.3} s)", t / native),
+                        "",
+                        None,
+                    );
+                }
             }
             Err(e) => println!("  scipy baseline not run: {e}"),
         }
@@ -599,19 +631,61 @@ impl Bench {
         println!("  wrote {}", path.display());
     }
 
+    /// For a profiler (callgrind): only the plant's exact-model steps at h = 50 ns through the
+    /// .so (`profile-dostep`) or on the model code in this binary (`profile-direct`, which has
+    /// line information), or only case2 closed loops through the native master (`profile-loop`)
+    /// or on the monolithic floor (`profile-floor`).
+    fn profile(&mut self, what: &str) {
+        if what == "profile-dostep" {
+            let f_vr = self.plant.real_vrs(&["F"]).expect("F");
+            let h = 50e-9;
+            let f = Self::forces(h, 20_000);
+            let mut s = self.plant.instantiate("plant").expect("instantiate");
+            s.set_all(&self.case2.plant).expect("parameters");
+            s.setup_experiment(None, 0.0, None).expect("setup");
+            s.enter_initialization_mode().expect("enter");
+            s.exit_initialization_mode().expect("exit");
+            for (k, fk) in f.iter().enumerate() {
+                s.set_reals(&f_vr, std::slice::from_ref(fk))
+                    .expect("SetReal");
+                s.do_step(k as f64 * h, h).expect("DoStep");
+            }
+        } else if what == "profile-direct" {
+            let h = 50e-9;
+            let f = Self::forces(h, 20_000);
+            black_box(Self::direct_steps(&self.case2, 1, h, &f, 1, f.len()));
+        } else if what == "profile-floor" {
+            let ex = self.experiment(&self.case2);
+            for _ in 0..3 {
+                black_box(monolithic::run(&self.case2, &ex).expect("floor").rows.len());
+            }
+        } else {
+            for _ in 0..3 {
+                let r =
+                    master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
+                black_box(r.rows.len());
+            }
+        }
+        println!("{what}: done");
+    }
+
     fn table(&self) {
-        println!("\n{:-<118}", "");
-        println!("{:<58} {:<38} {:<10} met", "figure", "measured", "goal");
-        println!("{:-<118}", "");
+        println!("\n{:-<124}", "");
+        println!("{:<58} {:<44} {:<13} met", "figure", "measured", "goal");
+        println!("{:-<124}", "");
         for f in &self.figures {
             let met = match f.met {
                 Some(true) => "yes",
                 Some(false) => "NO",
                 None => "",
             };
-            println!("{:<58} {:<38} {:<10} {met}", f.what, f.value, f.goal);
+            println!("{:<58} {:<44} {:<13} {met}", f.what, f.value, f.goal);
         }
-        println!("{:-<118}", "");
+        println!("{:-<124}", "");
+        println!(
+            "* equal or better, up to the round-off floor (1e-12 of the peak x, 1e-9 deg): at h = 20 ns \
+             both integrators are exact to working precision"
+        );
     }
 }
 
@@ -683,6 +757,17 @@ fn main() {
         load_average()
     );
     let started = Instant::now();
+    for p in [
+        "profile-dostep",
+        "profile-direct",
+        "profile-floor",
+        "profile-loop",
+    ] {
+        if b.only.as_ref().is_some_and(|l| l.iter().any(|s| s == p)) {
+            b.profile(p);
+            return;
+        }
+    }
     if b.wants("init") {
         b.init();
     }

@@ -160,7 +160,7 @@ pub fn steps(t0: f64, stop: f64, h: f64) -> Result<usize, String> {
         return Err(format!("step_size = {h} must be positive and finite"));
     }
     let n = ((stop - t0) / h).round_ties_even();
-    if !(n >= 1.0 && n < 1e12) || (t0 + n * h - stop).abs() > 1e-6 * h {
+    if !(1.0..1e12).contains(&n) || (t0 + n * h - stop).abs() > 1e-6 * h {
         return Err(format!(
             "stop_time - start_time = {} s is not a whole number of steps of {h} s",
             stop - t0

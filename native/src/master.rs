@@ -129,6 +129,8 @@ enum Stop {
     Invalid(String),
     /// A call the FMU refused.
     Call(CallFailure),
+    /// An fmi2DoStep that failed, and on which instance ("plant", "controller").
+    Step(CallFailure, &'static str),
 }
 
 impl From<CallFailure> for Stop {
@@ -225,8 +227,10 @@ fn run_timed(
         for k in 0..n {
             let t = t0 + k as f64 * h;
             record.push(exchange(&wiring, &mut plant, &mut controller)?);
-            let warned_p = plant.do_step(t, h)?;
-            let warned_c = controller.do_step(t, h)?;
+            let warned_p = plant.do_step(t, h).map_err(|f| Stop::Step(f, "plant"))?;
+            let warned_c = controller
+                .do_step(t, h)
+                .map_err(|f| Stop::Step(f, "controller"))?;
             record.warnings += usize::from(warned_p || warned_c);
             done = k + 1;
         }
@@ -237,8 +241,14 @@ fn run_timed(
     })();
     record.loop_time = loop_start.elapsed().as_secs_f64();
     record.steps = done;
-    match outcome {
-        Ok(()) => {
+    let failure = match outcome {
+        Ok(()) => None,
+        Err(Stop::Invalid(msg)) => return Err(msg),
+        Err(Stop::Call(f)) => Some((f, None)),
+        Err(Stop::Step(f, who)) => Some((f, Some(who))),
+    };
+    match failure {
+        None => {
             record.t_end = t0 + n as f64 * h;
             record.status = if record.warnings > 0 {
                 Status::Warning
@@ -246,19 +256,19 @@ fn run_timed(
                 Status::Ok
             };
         }
-        Err(Stop::Invalid(msg)) => return Err(msg),
-        Err(Stop::Call(f)) => {
+        Some((f, who)) => {
             let t_k = t0 + done as f64 * h;
-            let reached = if f.function == "fmi2DoStep" {
-                plant.last_successful_time()
-            } else {
-                None
+            let reached = match who {
+                Some("plant") => plant.last_successful_time(),
+                Some(_) => controller.last_successful_time(),
+                None => None,
             };
             record.t_end = reached.unwrap_or(t_k);
             record.status = Status::Failed(f.status);
             let mut message = format!(
-                "{} failed during {}",
+                "{}{} failed during {}",
                 f.function,
+                who.map_or(String::new(), |w| format!(" of the {w}")),
                 match phase {
                     Phase::Initialization => "initialization",
                     Phase::Stepping => "stepping",

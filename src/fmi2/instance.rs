@@ -5,7 +5,7 @@
 use super::bytes::{self, Reader};
 use super::logger::{Level, Logger};
 use super::state::{Call, State};
-use super::variables::{self, SetPhase, ValueReference, Variable};
+use super::variables::{self, Kind, SetPhase, ValueReference, Variable};
 use super::{Experiment, Model, ModelError, StepError};
 
 /// `fmi2Status`, as the layer returns it.
@@ -33,6 +33,15 @@ const ALIVE: u64 = 0x464d_4932_616c_6976;
 /// How far `currentCommunicationPoint` may be from the instance's own time, relative to the
 /// larger of that time and the step (masters send points like 0.30000000000000004).
 const TIME_TOLERANCE: f64 = 1e-9;
+
+/// What an FMU state holds, decoded.
+struct Saved<M> {
+    state: State,
+    time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    model: M,
+}
 
 pub struct Instance<M: Model> {
     alive: u64,
@@ -227,14 +236,14 @@ impl<M: Model> Instance<M> {
         &self,
         function: &str,
         vr: ValueReference,
-        family: &str,
+        family: Kind,
     ) -> Result<&'static Variable, Status> {
-        match variables::find(M::VARIABLES, vr) {
+        match variables::find_indexed(M::VARIABLES, M::VR_INDEX, vr) {
             Some(v) if v.kind.family() == family => Ok(v),
             Some(v) => Err(self.refuse(format!(
                 "{function}: value reference {vr} is '{}', a {} variable",
                 v.name,
-                v.kind.family()
+                v.kind.family_name()
             ))),
             None => Err(self.refuse(format!("{function}: unknown value reference {vr}"))),
         }
@@ -252,7 +261,7 @@ impl<M: Model> Instance<M> {
     fn set_each<T: Copy + std::fmt::Debug>(
         &mut self,
         function: &str,
-        family: &str,
+        family: Kind,
         vrs: &[ValueReference],
         values: &[T],
         valid: impl Fn(&T) -> bool,
@@ -289,7 +298,7 @@ impl<M: Model> Instance<M> {
     fn get_each<T: Copy>(
         &mut self,
         function: &str,
-        family: &str,
+        family: Kind,
         vrs: &[ValueReference],
         values: &mut [T],
         read: impl Fn(&mut M, ValueReference) -> Result<T, super::ModelError>,
@@ -313,7 +322,7 @@ impl<M: Model> Instance<M> {
     pub fn set_real(&mut self, vrs: &[ValueReference], values: &[f64]) -> Status {
         self.set_each(
             "fmi2SetReal",
-            "Real",
+            Kind::Real,
             vrs,
             values,
             |x| x.is_finite(),
@@ -321,12 +330,12 @@ impl<M: Model> Instance<M> {
         )
     }
     pub fn get_real(&mut self, vrs: &[ValueReference], values: &mut [f64]) -> Status {
-        self.get_each("fmi2GetReal", "Real", vrs, values, M::get_real)
+        self.get_each("fmi2GetReal", Kind::Real, vrs, values, M::get_real)
     }
     pub fn set_integer(&mut self, vrs: &[ValueReference], values: &[i32]) -> Status {
         self.set_each(
             "fmi2SetInteger",
-            "Integer",
+            Kind::Integer,
             vrs,
             values,
             |_| true,
@@ -334,12 +343,12 @@ impl<M: Model> Instance<M> {
         )
     }
     pub fn get_integer(&mut self, vrs: &[ValueReference], values: &mut [i32]) -> Status {
-        self.get_each("fmi2GetInteger", "Integer", vrs, values, M::get_integer)
+        self.get_each("fmi2GetInteger", Kind::Integer, vrs, values, M::get_integer)
     }
     pub fn set_boolean(&mut self, vrs: &[ValueReference], values: &[bool]) -> Status {
         self.set_each(
             "fmi2SetBoolean",
-            "Boolean",
+            Kind::Boolean,
             vrs,
             values,
             |_| true,
@@ -347,12 +356,12 @@ impl<M: Model> Instance<M> {
         )
     }
     pub fn get_boolean(&mut self, vrs: &[ValueReference], values: &mut [bool]) -> Status {
-        self.get_each("fmi2GetBoolean", "Boolean", vrs, values, M::get_boolean)
+        self.get_each("fmi2GetBoolean", Kind::Boolean, vrs, values, M::get_boolean)
     }
     pub fn set_string(&mut self, vrs: &[ValueReference], values: &[&str]) -> Status {
         self.set_each(
             "fmi2SetString",
-            "String",
+            Kind::String,
             vrs,
             values,
             |_| true,
@@ -369,7 +378,7 @@ impl<M: Model> Instance<M> {
         self.check(Call::Get, f)?;
         let mut texts = Vec::with_capacity(vrs.len());
         for &vr in vrs {
-            let var = self.lookup(f, vr, "String")?;
+            let var = self.lookup(f, vr, Kind::String)?;
             match self.model.get_string(vr) {
                 Ok(s) => {
                     texts.push(std::ffi::CString::new(s.replace('\0', "")).unwrap_or_default())
@@ -432,6 +441,9 @@ impl<M: Model> Instance<M> {
                 self.state = State::Error;
                 self.refuse(format!("{f}: step from {t:e} s failed: {message}"))
             }
+            Err(StepError::Refused(message)) => self.refuse(format!(
+                "{f}: step from {t:e} s refused: {message}; nothing changed"
+            )),
         }
     }
 
@@ -452,7 +464,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// Decodes state bytes without touching the instance.
-    fn decode(bytes: &[u8]) -> Result<(State, f64, Option<f64>, Option<f64>, M), ModelError> {
+    fn decode(bytes: &[u8]) -> Result<Saved<M>, ModelError> {
         let mut r: Reader = bytes::unframe(M::GUID, bytes)?;
         let code = r.u32("life-cycle state")?;
         let state = State::from_code(code).ok_or_else(|| {
@@ -466,7 +478,13 @@ impl<M: Model> Instance<M> {
         let mut model = M::new();
         model.load(&mut r)?;
         r.finished()?;
-        Ok((state, time, stop_time, tolerance, model))
+        Ok(Saved {
+            state,
+            time,
+            stop_time,
+            tolerance,
+            model,
+        })
     }
 
     /// Restores the instance from state bytes; on any error it stays as it was.
@@ -475,12 +493,12 @@ impl<M: Model> Instance<M> {
             return s;
         }
         match Self::decode(bytes) {
-            Ok((state, time, stop_time, tolerance, model)) => {
-                self.state = state;
-                self.time = time;
-                self.stop_time = stop_time;
-                self.tolerance = tolerance;
-                self.model = model;
+            Ok(saved) => {
+                self.state = saved.state;
+                self.time = saved.time;
+                self.stop_time = saved.stop_time;
+                self.tolerance = saved.tolerance;
+                self.model = saved.model;
                 Status::Ok
             }
             Err(e) => self.refuse(format!("{function}: {e}; the instance keeps its state")),

@@ -44,6 +44,9 @@ pub struct Logger {
     instance_name: CString,
     categories: &'static [&'static str],
     enabled: Vec<bool>,
+    /// Whether a message of each [`Level`] reaches the master (kept in step with `enabled`, so
+    /// the check on every call is one load).
+    level_on: [bool; 5],
 }
 
 // SAFETY: the logger callback and its environment pointer belong to the master, which by the FMI
@@ -73,7 +76,9 @@ impl Logger {
             instance_name: c_string(instance_name),
             categories,
             enabled: vec![logging_on; categories.len()],
+            level_on: [false; 5],
         };
+        logger.refresh();
         // A status other than OK comes with its message (FMI 2.0 §2.1.3), so warnings, discards
         // and errors are reported even when debug logging is off, unless switched off by name.
         for category in ["logStatusError", "logStatusDiscard", "logStatusWarning"] {
@@ -89,29 +94,46 @@ impl Logger {
 
     /// Switches one declared category; returns false if the category is not declared.
     pub fn set_category(&mut self, name: &str, on: bool) -> bool {
-        match self.categories.iter().position(|c| *c == name) {
+        let found = match self.categories.iter().position(|c| *c == name) {
             Some(i) => {
                 self.enabled[i] = on;
                 true
             }
             None => false,
-        }
+        };
+        self.refresh();
+        found
     }
 
     /// Switches every category.
     pub fn set_all(&mut self, on: bool) {
         self.enabled.iter_mut().for_each(|e| *e = on);
+        self.refresh();
+    }
+
+    fn refresh(&mut self) {
+        let levels = [
+            Level::Ok,
+            Level::Warning,
+            Level::Discard,
+            Level::Error,
+            Level::Fatal,
+        ];
+        for level in levels {
+            let category = level.category();
+            self.level_on[level as usize] = self.callback.is_some()
+                && self
+                    .categories
+                    .iter()
+                    .position(|c| *c == category)
+                    .is_some_and(|i| self.enabled[i]);
+        }
     }
 
     /// Whether messages of `level` would reach the master.
+    #[inline]
     pub fn wants(&self, level: Level) -> bool {
-        let category = level.category();
-        self.callback.is_some()
-            && self
-                .categories
-                .iter()
-                .position(|c| *c == category)
-                .is_some_and(|i| self.enabled[i])
+        self.level_on[level as usize]
     }
 
     /// Sends `message` with `level` if its category is on.

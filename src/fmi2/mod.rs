@@ -40,8 +40,12 @@ pub enum StepError {
     /// Only part of the step could be computed (`fmi2Discard`): the model stopped at time
     /// `reached` [s] with a finite, consistent state.
     Discard { reached: f64, message: String },
-    /// The step failed (`fmi2Error`); the model's state is what it was before the step.
+    /// The step failed (`fmi2Error`); the model's state is what it was before the step, but
+    /// the instance goes to the error state.
     Error(String),
+    /// The step cannot be taken with the inputs as they are (`fmi2Error`); nothing changed and
+    /// the master may correct the inputs and try again.
+    Refused(String),
 }
 
 /// What the experiment set-up tells a model.
@@ -62,6 +66,8 @@ pub trait Model: Sized + Send + 'static {
     const GUID: &'static str;
     /// The model description's variables.
     const VARIABLES: &'static [Variable];
+    /// Position + 1 in `VARIABLES` of each value reference (0: none).
+    const VR_INDEX: &'static [u16];
     /// The model description's `LogCategories`.
     const LOG_CATEGORIES: &'static [&'static str];
     /// The tolerance used when `fmi2SetupExperiment` defines none.

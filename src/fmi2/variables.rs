@@ -16,9 +16,17 @@ pub enum Kind {
 }
 
 impl Kind {
-    /// The FMI function family that reads and writes this kind.
-    pub fn family(self) -> &'static str {
+    /// The FMI function family that reads and writes this kind (an Enumeration is an Integer).
+    pub fn family(self) -> Kind {
         match self {
+            Kind::Enumeration => Kind::Integer,
+            other => other,
+        }
+    }
+
+    /// Name of the function family (`fmi2GetReal` ... `fmi2SetString`).
+    pub fn family_name(self) -> &'static str {
+        match self.family() {
             Kind::Real => "Real",
             Kind::Integer | Kind::Enumeration => "Integer",
             Kind::Boolean => "Boolean",
@@ -108,9 +116,20 @@ impl Variable {
     }
 }
 
-/// Looks a value reference up in a table (tables are small: a linear scan is fastest).
+/// Looks a value reference up in a table (tables are small: a linear scan).
 pub fn find(table: &'static [Variable], vr: ValueReference) -> Option<&'static Variable> {
     table.iter().find(|v| v.vr == vr)
+}
+
+/// Looks a value reference up through its index (`VR_INDEX` of the generated interface).
+#[inline]
+pub fn find_indexed(
+    table: &'static [Variable],
+    index: &'static [u16],
+    vr: ValueReference,
+) -> Option<&'static Variable> {
+    let i = *index.get(vr as usize)? as usize;
+    table.get(i.checked_sub(1)?)
 }
 
 /// The start value of `name`, which the model description must declare (used to build defaults,

@@ -103,6 +103,21 @@ fn clenshaw<const N: usize>(c: &[f64; N], t: f64) -> f64 {
     c[0] + t * b1 - b2
 }
 
+/// Sum of the Chebyshev series `c` (full-weight c₀) at t ∈ [−1, 1] by Clenshaw's recurrence,
+/// each step written as (c_k − b_{k+2}) + 2t b_{k+1} so that only one multiply and one add lie
+/// on the dependency chain (same sum as [`clenshaw`] up to rounding).
+#[inline(always)]
+fn clenshaw_fast<const N: usize>(c: &[f64; N], t: f64) -> f64 {
+    let t2 = t + t;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &ck in c[1..].iter().rev() {
+        let b0 = (ck - b2) + t2 * b1;
+        b2 = b1;
+        b1 = b0;
+    }
+    (c[0] - b2) + t * b1
+}
+
 /// Table row, local variable t ∈ [−1, 1] and dt/du for 0 ≤ a ≤ U_MAX.
 /// The octave of v = 1 − a is read from v's binary exponent; t grows with v (falls with u).
 #[inline(always)]
@@ -166,6 +181,47 @@ pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
     // p = g u / (1 − u)²  ⇒  dp/du = [g' u (1 − u) + g (1 + u)] / (1 − u)³
     let dp = (dg * a * q + g * (1.0 + a)) / (q2 * q);
     Ok((p.copysign(u), dp))
+}
+
+/// Fast p(u) and its first four derivatives in u, `[p, dp/du, d²p/du², d³p/du³, d⁴p/du⁴]`
+/// (all dimensionless), at normalized deflection u [1], |u| ≤ [`U_MAX`].
+///
+/// p and its even derivatives are odd in u, the odd derivatives even. `jet[0]` is bit-identical
+/// to [`p_of_u`] and `jet[1]` to the slope of [`p_and_slope`]; the higher derivatives are the
+/// exact derivatives of the same tabulated polynomial g(t) (build-time Chebyshev series of
+/// dᵏg/dtᵏ, summed at the same t), scaled by (dt/du)ᵏ and combined with the closed-form
+/// derivatives of q(u) = u/(1 − u)² by Leibniz' rule (p = g q). At u = ±0 the even derivatives
+/// are exactly 0, as for the odd function p.
+#[inline]
+pub fn p_jet(u: f64) -> Result<[f64; 5], PhysicsError> {
+    let a = check_u(u)?;
+    let (i, t, dt_du) = locate(a);
+    let g = clenshaw(&G_CHEB[i], t);
+    // dᵏg/duᵏ = dᵏg/dtᵏ (dt/du)ᵏ (t is affine in u on the sub-interval)
+    let s2 = dt_du * dt_du;
+    let g1 = clenshaw(&DG_CHEB[i], t) * dt_du;
+    let g2 = clenshaw_fast(&D2G_CHEB[i], t) * s2;
+    let g3 = clenshaw_fast(&D3G_CHEB[i], t) * (s2 * dt_du);
+    let g4 = clenshaw_fast(&D4G_CHEB[i], t) * (s2 * s2);
+    let q = 1.0 - a;
+    let q2 = q * q;
+    let p = g * a / q2; // same rounding as p_of_u
+    let dp = (g1 * a * q + g * (1.0 + a)) / (q2 * q); // same rounding as p_and_slope
+    // q(u) = u/(1 − u)² = v⁻² − v⁻¹ with v = 1 − u, so q⁽ʲ⁾ = j! (j + u) / v^(j+2)
+    let r = 1.0 / q;
+    let r2 = r * r;
+    let q0 = a * r2;
+    let q1 = (1.0 + a) * (r2 * r);
+    let qq2 = 2.0 * (2.0 + a) * (r2 * r2);
+    let q3 = 6.0 * (3.0 + a) * (r2 * r2 * r);
+    let q4 = 24.0 * (4.0 + a) * (r2 * r2 * r2);
+    // Leibniz: p⁽ⁿ⁾ = Σ C(n, k) g⁽ᵏ⁾ q⁽ⁿ⁻ᵏ⁾
+    let d2 = g2 * q0 + 2.0 * g1 * q1 + g * qq2;
+    let d3 = g3 * q0 + 3.0 * (g2 * q1 + g1 * qq2) + g * q3;
+    let d4 = g4 * q0 + 4.0 * (g3 * q1 + g1 * q3) + 6.0 * g2 * qq2 + g * q4;
+    // odd extension: p⁽ʲ⁾(−u) = (−1)^(j+1) p⁽ʲ⁾(u); even orders vanish at u = 0
+    let sign = if a > 0.0 { 1.0f64.copysign(u) } else { 0.0 };
+    Ok([p.copysign(u), dp, d2 * sign, d3, d4 * sign])
 }
 
 /// Fast p(u) [1] (odd) and w(u) [1] (even) together, |u| ≤ [`U_MAX`].
@@ -414,5 +470,91 @@ mod tests {
             w_of_u(f64::NEG_INFINITY),
             Err(PhysicsError::Invalid { .. })
         ));
+    }
+    /// Fornberg's finite-difference weights `w[d][i]` for the d-th derivative (d ≤ `m`) at 0
+    /// from values at the nodes `x`.
+    fn fornberg(x: &[f64], m: usize) -> Vec<Vec<f64>> {
+        let n = x.len();
+        let mut c = vec![vec![0.0; m + 1]; n];
+        c[0][0] = 1.0;
+        let (mut c1, mut c4) = (1.0, x[0]);
+        for i in 1..n {
+            let mn = i.min(m);
+            let (mut c2, c5) = (1.0, c4);
+            c4 = x[i];
+            for j in 0..i {
+                let c3 = x[i] - x[j];
+                c2 *= c3;
+                if j == i - 1 {
+                    for k in (1..=mn).rev() {
+                        c[i][k] = c1 * (k as f64 * c[i - 1][k - 1] - c5 * c[i - 1][k]) / c2;
+                    }
+                    c[i][0] = -c1 * c5 * c[i - 1][0] / c2;
+                }
+                for k in (1..=mn).rev() {
+                    c[j][k] = (c4 * c[j][k] - k as f64 * c[j][k - 1]) / c3;
+                }
+                c[j][0] *= c4 / c3;
+            }
+            c1 = c2;
+        }
+        (0..=m).map(|d| c.iter().map(|r| r[d]).collect()).collect()
+    }
+
+    /// p and its first four derivatives at u from an 11-point central stencil of step `h` on
+    /// the direct solution (orders of accuracy 10, 10, 8, 8 in h).
+    fn direct_jet(u: f64, h: f64, w: &[Vec<f64>]) -> [f64; 5] {
+        let vals: Vec<f64> = (-5..=5)
+            .map(|i| solve_deflection(u + i as f64 * h).unwrap().p)
+            .collect();
+        let mut out = [solve_deflection(u).unwrap().p, 0.0, 0.0, 0.0, 0.0];
+        for d in 1..=4 {
+            let s: f64 = w[d].iter().zip(&vals).map(|(a, b)| a * b).sum();
+            out[d] = s / h.powi(d as i32);
+        }
+        out
+    }
+
+    #[test]
+    fn explore_jet() {
+        let nodes: Vec<f64> = (-5..=5).map(|i| i as f64).collect();
+        let w = fornberg(&nodes, 4);
+        for c in [0.015] {
+            let mut worst = [0.0f64; 5];
+            let mut worst_fd = [0.0f64; 5];
+            for k in 0..=190 {
+                let u = (k as f64 * 0.005).min(U_MAX);
+                let v = 1.0 - u;
+                let h = c * v;
+                let r1 = direct_jet(u, h, &w);
+                let r2 = direct_jet(u, 1.3 * h, &w);
+                let j = p_jet(u).unwrap();
+                for d in 0..5 {
+                    let sc = r1[d].abs() + 1e-300;
+                    let sc = if d % 2 == 0 && d > 0 && u < 0.05 {
+                        r1[d - 1].abs()
+                    } else {
+                        sc
+                    };
+                    worst[d] = worst[d].max((j[d] - r1[d]).abs() / sc);
+                    if d == 4 && k % 5 == 0 {
+                        eprintln!(
+                            "u={u:.3} d4 rel {:.1e} d3 {:.1e} d2 {:.1e}  {:.3e}",
+                            (j[d] - r1[d]).abs() / sc,
+                            (j[3] - r1[3]).abs() / r1[3].abs(),
+                            (j[2] - r1[2]).abs() / r1[2].abs(),
+                            r1[4]
+                        );
+                    }
+                    worst_fd[d] = worst_fd[d].max((r2[d] - r1[d]).abs() / sc);
+                }
+            }
+            let f = |a: [f64; 5]| a.map(|x| format!("{x:.1e}")).join(" ");
+            eprintln!(
+                "c={c}: table vs fd {}  fd(h) vs fd(1.3h) {}",
+                f(worst),
+                f(worst_fd)
+            );
+        }
     }
 }

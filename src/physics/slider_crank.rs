@@ -29,6 +29,8 @@ pub struct SliderCrank {
     pub l: f64,
     /// Reference crank angle θ0 \[rad\] in [0, π], where x = 0.
     pub theta0: f64,
+    /// X_c(θ0) [m], the pivot-to-slider distance at x = 0 (kept: every evaluation needs it).
+    x_c0: f64,
 }
 
 impl SliderCrank {
@@ -50,10 +52,11 @@ impl SliderCrank {
             });
         }
         if l <= r {
-            return Err(PhysicsError::OutOfRange {
-                what: "l",
-                value: l,
-                limit: r,
+            return Err(PhysicsError::Breaks {
+                what: "r",
+                value: r,
+                rule: "r < l (the crank shorter than the coupler)",
+                limit: l,
             });
         }
         if !theta0.is_finite() {
@@ -76,7 +79,14 @@ impl SliderCrank {
                 limit: std::f64::consts::PI,
             });
         }
-        Ok(Self { r, l, theta0 })
+        let mut crank = Self {
+            r,
+            l,
+            theta0,
+            x_c0: 0.0,
+        };
+        crank.x_c0 = crank.x_c(theta0);
+        Ok(crank)
     }
 
     /// Pivot-to-slider distance X_c(θ) = r cos θ + √(l² − r² sin² θ) \[m\] at crank angle `theta` \[rad\].
@@ -102,7 +112,7 @@ impl SliderCrank {
         let r = self.r;
         let (s, c) = theta.sin_cos();
         let root = self.root(s);
-        let x = self.x_c(self.theta0) - (r * c + root);
+        let x = self.x_c0 - (r * c + root);
         let dx = r * s * (1.0 + r * c / root);
         let sc = s * c;
         let ddx = r * c + r * r * (c * c - s * s) / root + r.powi(4) * sc * sc / root.powi(3);
@@ -112,8 +122,7 @@ impl SliderCrank {
     /// Reachable shuttle stroke `(x_min, x_max)` \[m\]: x at θ = 0 (X_c = l + r) and at θ = π
     /// (X_c = l − r). x_min ≤ 0 ≤ x_max.
     pub fn x_range(&self) -> (f64, f64) {
-        let x_c0 = self.x_c(self.theta0);
-        (x_c0 - (self.l + self.r), x_c0 - (self.l - self.r))
+        (self.x_c0 - (self.l + self.r), self.x_c0 - (self.l - self.r))
     }
 
     /// Crank angle θ \[rad\] in [0, π] that puts the shuttle at displacement `x` \[m\] (inverse of
@@ -135,7 +144,7 @@ impl SliderCrank {
         let (r, l) = (self.r, self.l);
         let (x_min, x_max) = self.x_range();
         let tol = 1e-12 * (l + r);
-        let mut xc = self.x_c(self.theta0) - x;
+        let mut xc = self.x_c0 - x;
         if xc > l + r {
             if xc - (l + r) > tol {
                 return Err(PhysicsError::OutOfRange {
@@ -287,7 +296,7 @@ mod tests {
         assert!(SliderCrank::new(1.0, f64::INFINITY, 0.5).is_err());
         assert!(matches!(
             SliderCrank::new(1.0, 1.0, 0.5),
-            Err(PhysicsError::OutOfRange { what: "l", .. })
+            Err(PhysicsError::Breaks { what: "r", .. })
         ));
         assert!(SliderCrank::new(1.0, 2.0, -0.1).is_err());
         assert!(SliderCrank::new(1.0, 2.0, 3.2).is_err());

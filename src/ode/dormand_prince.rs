@@ -1,11 +1,10 @@
-//! An error-controlled explicit Runge–Kutta integrator: the Dormand–Prince 5(4) pair with the
-//! 5th-order solution propagated, FSAL, and a step-size controller that keeps its suggestion
-//! from one call to the next (so a sequence of short communication steps costs no more than
-//! the accuracy demands, and one long step is as accurate as many short ones).
-//!
-//! A right-hand side may refuse a state (a stiffness model out of range): the step is then
-//! shrunk until the refusal is localized, and the integrator returns how far it got.
+//! The Dormand–Prince 5(4) pair with the 5th-order solution propagated, FSAL, and a step-size
+//! controller that keeps its suggestion from one call to the next (so a sequence of short
+//! communication steps costs no more than the accuracy demands, and one long step is as accurate
+//! as many short ones). A right-hand side may refuse a state (a stiffness model out of range): the
+//! step is then shrunk until the refusal is localized.
 
+use super::{StopReason, Stopped, Tolerance, Work, error_norm};
 use nalgebra::SVector;
 
 /// Dormand & Prince (1980), "A family of embedded Runge–Kutta formulae": nodes, stage weights,
@@ -49,31 +48,6 @@ mod tableau {
     ];
 }
 
-/// Absolute and relative error bounds per component.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Tolerance<const N: usize> {
-    pub relative: f64,
-    pub absolute: SVector<f64, N>,
-}
-
-/// Where an integration stopped early.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Stopped<const N: usize, E> {
-    /// Time [s] of the last accepted step.
-    pub t: f64,
-    /// State at `t`.
-    pub y: SVector<f64, N>,
-    pub reason: StopReason<E>,
-}
-
-#[derive(Debug, Clone, PartialEq)]
-pub enum StopReason<E> {
-    /// The right-hand side refused a state, even with the smallest allowed step.
-    Refused(E),
-    /// The step-count budget of one call ran out.
-    TooManySteps(usize),
-}
-
 /// Dormand–Prince 5(4) with step-size memory.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DormandPrince<const N: usize> {
@@ -84,14 +58,6 @@ pub struct DormandPrince<const N: usize> {
     pub h_initial: f64,
     /// Budget of accepted + rejected steps per call (keeps absurd requests from hanging).
     pub max_steps: usize,
-}
-
-/// Counts of one call's work.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Work {
-    pub accepted: usize,
-    pub rejected: usize,
-    pub evaluations: usize,
 }
 
 const SAFETY: f64 = 0.9;
@@ -108,22 +74,6 @@ impl<const N: usize> DormandPrince<N> {
             h_initial,
             max_steps: 1_000_000,
         }
-    }
-
-    fn error_norm(
-        &self,
-        y: &SVector<f64, N>,
-        y_new: &SVector<f64, N>,
-        err: &SVector<f64, N>,
-    ) -> f64 {
-        let mut sum = 0.0;
-        for i in 0..N {
-            let scale = self.tolerance.absolute[i]
-                + self.tolerance.relative * y[i].abs().max(y_new[i].abs());
-            let r = err[i] / scale;
-            sum += r * r;
-        }
-        (sum / N as f64).sqrt()
     }
 
     /// Integrates y' = f(t, y) from (t0, y0) to t1 > t0, landing on t1 exactly.
@@ -184,7 +134,7 @@ impl<const N: usize> DormandPrince<N> {
             match stages {
                 Ok((y_new, k7, err)) => {
                     work.evaluations += 6;
-                    let norm = self.error_norm(&y, &y_new, &err);
+                    let norm = error_norm(&self.tolerance, &y, &y_new, &err);
                     let factor = if norm == 0.0 {
                         GROW_MAX
                     } else {

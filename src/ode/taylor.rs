@@ -1,0 +1,393 @@
+//! A Taylor-series integrator for the mechanical oscillator
+//!
+//! ```text
+//! m ẍ + c ẋ + k(x) = F        (F held constant over a call)
+//! ```
+//!
+//! Writing x(t0 + τ) = Σ aₙ τⁿ and k(x(t0 + τ)) = Σ Kₙ τⁿ, the equation gives the recursion
+//!
+//! ```text
+//! a₀ = x₀,  a₁ = v₀,  (n + 1)(n + 2) m aₙ₊₂ = F·[n = 0] − c (n + 1) aₙ₊₁ − Kₙ
+//! ```
+//!
+//! where Kₙ = Σⱼ k⁽ʲ⁾(x₀)/j! · [δʲ]ₙ with δ = x − x₀ = Σₙ≥₁ aₙ τⁿ (the composition of k's Taylor
+//! series with the motion). With k and its first four derivatives at x₀ (one "jet" evaluation
+//! per step) the coefficients a₀ … a₆ are exact; a₇ is computed without its k⁽⁵⁾ term. The step
+//! uses the polynomial through a₇ and estimates its error by its last term (see [`advance`]).
+//!
+//! One step costs one jet evaluation (at its end point, which is also the next step's start) and
+//! about a hundred flops, against six right-hand-side evaluations for Dormand–Prince 5(4). A jet
+//! that refuses the end point (a stiffness model out of range) shrinks the step until the
+//! refusal is localized, as in [`DormandPrince`](super::DormandPrince).
+
+use super::{StopReason, Stopped, Tolerance, Work};
+use nalgebra::Vector2;
+
+/// k(x) and its first four derivatives with respect to x, [k, k', k'', k''', k''''].
+pub type Jet = [f64; 5];
+
+/// Degree of the Taylor polynomial used for the solution.
+const DEGREE: usize = 7;
+
+const SAFETY: f64 = 0.9;
+const GROW_MAX: f64 = 5.0;
+const SHRINK_MIN: f64 = 0.2;
+/// A refused end point shrinks the step by this factor.
+const SHRINK_REFUSED: f64 = 0.25;
+
+/// The oscillator's constant coefficients over one call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Oscillator {
+    /// Mass m [kg].
+    pub m: f64,
+    /// Damping c [N·s/m].
+    pub c: f64,
+    /// Held force F [N].
+    pub f: f64,
+}
+
+impl Oscillator {
+    /// Taylor coefficients a₀ … a₇ of x(t0 + τ) from the state (x₀, v₀) and the jet of k at x₀.
+    pub fn coefficients(&self, x0: f64, v0: f64, jet: &Jet) -> [f64; DEGREE + 1] {
+        const INV_FACTORIAL: [f64; 5] = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0];
+        let mut a = [0.0; DEGREE + 1];
+        a[0] = x0;
+        a[1] = v0;
+        // powers[j][n]: coefficient of τⁿ in δʲ (δ = Σₙ≥₁ aₙ τⁿ), for j = 1 … 4.
+        let mut powers = [[0.0; DEGREE + 1]; 5];
+        powers[0][0] = 1.0;
+        for n in 0..=DEGREE - 2 {
+            let mut k_n = if n == 0 { jet[0] } else { 0.0 };
+            for j in 1..=n.min(4) {
+                // [δʲ]ₙ = Σᵢ aᵢ [δʲ⁻¹]ₙ₋ᵢ, i = 1 … n − j + 1 (all of them known by now).
+                let mut sum = 0.0;
+                for i in 1..=n - j + 1 {
+                    sum += a[i] * powers[j - 1][n - i];
+                }
+                powers[j][n] = sum;
+                k_n += jet[j] * INV_FACTORIAL[j] * sum;
+            }
+            let forcing = if n == 0 { self.f } else { 0.0 };
+            let n1 = (n + 1) as f64;
+            a[n + 2] = (forcing - self.c * n1 * a[n + 1] - k_n) / (self.m * n1 * (n + 2) as f64);
+        }
+        a
+    }
+}
+
+/// The state after a step of `h` along the polynomial `a`, and its error estimate.
+///
+/// The estimate is the last term, a₇h⁷ for x and 7a₇h⁶ for v (the difference between the
+/// polynomials of degree 7 and 6, as in an embedded Runge–Kutta pair), guarded against a₇
+/// passing through zero by ω|a₆|/7 in its place (the size a₇ has for an oscillation of the same
+/// amplitude; at a turning point of a free oscillation a₇ vanishes but a₆ does not).
+fn advance(a: &[f64; DEGREE + 1], h: f64, omega: f64) -> (Vector2<f64>, Vector2<f64>) {
+    let mut x = a[DEGREE];
+    let mut v = DEGREE as f64 * a[DEGREE];
+    for n in (0..DEGREE).rev() {
+        x = x * h + a[n];
+        if n > 0 {
+            v = v * h + n as f64 * a[n];
+        }
+    }
+    let last = a[7].abs() + omega * a[6].abs() / 7.0;
+    let h6 = h.powi(6);
+    (
+        Vector2::new(x, v),
+        Vector2::new(last * h6 * h, 7.0 * last * h6),
+    )
+}
+
+/// The error norm of an oscillator step, measured against the size of the oscillation rather
+/// than of each component: amplitude A = max(|x|, |v|/ω) at both ends of the step, error scale
+/// atol_x + rtol·A for x and ω times that for v, with ω = atol_v/atol_x from the tolerance (the
+/// oscillator's natural frequency, by the convention of the absolute tolerances). (A
+/// per-component scale would demand ever smaller steps wherever v passes through zero.)
+fn oscillator_norm(
+    tolerance: &Tolerance<2>,
+    y: &Vector2<f64>,
+    y_new: &Vector2<f64>,
+    err: &Vector2<f64>,
+) -> f64 {
+    let omega = tolerance.absolute[1] / tolerance.absolute[0];
+    let amplitude = y[0]
+        .abs()
+        .max(y_new[0].abs())
+        .max(y[1].abs().max(y_new[1].abs()) / omega);
+    let scale_x = tolerance.absolute[0] + tolerance.relative * amplitude;
+    let (rx, rv) = (err[0] / scale_x, err[1] / (omega * scale_x));
+    (0.5 * (rx * rx + rv * rv)).sqrt()
+}
+
+/// The Taylor integrator, with step-size memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaylorOscillator {
+    pub tolerance: Tolerance<2>,
+    /// Step size [s] the controller proposes for the next step (0: not yet known).
+    pub h_next: f64,
+    /// Step size [s] to start with when nothing is known.
+    pub h_initial: f64,
+    /// Budget of accepted + rejected steps per call (keeps absurd requests from hanging).
+    pub max_steps: usize,
+    /// The last jet evaluated and where: a call starts where the previous one ended.
+    last_jet: Option<(f64, Jet)>,
+}
+
+impl TaylorOscillator {
+    pub fn new(tolerance: Tolerance<2>, h_initial: f64) -> Self {
+        TaylorOscillator {
+            tolerance,
+            h_next: 0.0,
+            h_initial,
+            max_steps: 1_000_000,
+            last_jet: None,
+        }
+    }
+
+    /// Integrates the oscillator from (t0, y0 = (x, v)) to t1 > t0, landing on t1 exactly;
+    /// `jet(x)` gives k and its derivatives at x, or refuses x.
+    pub fn integrate<E>(
+        &mut self,
+        mut jet: impl FnMut(f64) -> Result<Jet, E>,
+        oscillator: &Oscillator,
+        t0: f64,
+        y0: Vector2<f64>,
+        t1: f64,
+        work: &mut Work,
+    ) -> Result<Vector2<f64>, Stopped<2, E>> {
+        let span = t1 - t0;
+        let h_min = span * 1e-10;
+        let (mut t, mut y) = (t0, y0);
+        let stop = |t: f64, y: Vector2<f64>, reason| Stopped { t, y, reason };
+        let mut j0 = match self.last_jet {
+            Some((x, j)) if x == y[0] => j,
+            _ => {
+                work.evaluations += 1;
+                match jet(y[0]) {
+                    Ok(j) => j,
+                    Err(e) => return Err(stop(t, y, StopReason::Refused(e))),
+                }
+            }
+        };
+        let mut h = if self.h_next > 0.0 {
+            self.h_next
+        } else {
+            self.h_initial
+        };
+        let omega = self.tolerance.absolute[1] / self.tolerance.absolute[0];
+        let mut steps = 0;
+        loop {
+            if steps >= self.max_steps {
+                return Err(stop(t, y, StopReason::TooManySteps(steps)));
+            }
+            steps += 1;
+            let remaining = t1 - t;
+            let last = h * 1.01 >= remaining;
+            let h_try = if last { remaining } else { h };
+            let a = oscillator.coefficients(y[0], y[1], &j0);
+            let (y_new, err) = advance(&a, h_try, omega);
+            let norm = oscillator_norm(&self.tolerance, &y, &y_new, &err);
+            let factor = if norm <= (SAFETY / GROW_MAX).powi(6) {
+                GROW_MAX
+            } else {
+                (SAFETY * norm.powf(-1.0 / 6.0)).clamp(SHRINK_MIN, GROW_MAX)
+            };
+            if !(norm <= 1.0 && y_new.iter().all(|v| v.is_finite())) {
+                work.rejected += 1;
+                h = h_try * factor.min(1.0);
+                continue;
+            }
+            work.evaluations += 1;
+            match jet(y_new[0]) {
+                Ok(j1) => {
+                    work.accepted += 1;
+                    t = if last { t1 } else { t + h_try };
+                    y = y_new;
+                    j0 = j1;
+                    // Remember the controller's proposal, not a step clipped to land on t1.
+                    h = if last {
+                        h.max(h_try * factor)
+                    } else {
+                        h_try * factor
+                    };
+                    if last {
+                        self.h_next = h;
+                        self.last_jet = Some((y[0], j0));
+                        return Ok(y);
+                    }
+                }
+                Err(e) => {
+                    work.rejected += 1;
+                    if h_try <= h_min {
+                        self.h_next = h_try;
+                        self.last_jet = Some((y[0], j0));
+                        return Err(stop(t, y, StopReason::Refused(e)));
+                    }
+                    h = (h_try * SHRINK_REFUSED).max(h_min);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ode::DormandPrince;
+
+    const M: f64 = 4.025e-12;
+    const K: f64 = 3.0733;
+
+    /// A hardening spring k(x) = K x + β x³ with its exact jet.
+    fn cubic(beta: f64) -> impl FnMut(f64) -> Result<Jet, &'static str> {
+        move |x| {
+            if x.abs() > 5e-4 {
+                return Err("range");
+            }
+            Ok([
+                K * x + beta * x * x * x,
+                K + 3.0 * beta * x * x,
+                6.0 * beta * x,
+                6.0 * beta,
+                0.0,
+            ])
+        }
+    }
+
+    fn tolerance(rtol: f64) -> Tolerance<2> {
+        let omega = (K / M).sqrt();
+        Tolerance {
+            relative: rtol,
+            absolute: Vector2::new(rtol * 5e-9, rtol * 5e-9 * omega),
+        }
+    }
+
+    #[test]
+    fn coefficients_of_the_linear_oscillator_are_its_series() {
+        // m x'' + k x = 0, x(0) = 1, v(0) = 0: x = cos ωt, aₙ = (−ω²)^(n/2)/n! for even n.
+        let osc = Oscillator {
+            m: 2.0,
+            c: 0.0,
+            f: 0.0,
+        };
+        let a = osc.coefficients(1.0, 0.0, &[8.0, 8.0, 0.0, 0.0, 0.0]);
+        let w2 = 4.0;
+        let want = [
+            1.0,
+            0.0,
+            -w2 / 2.0,
+            0.0,
+            w2 * w2 / 24.0,
+            0.0,
+            -w2 * w2 * w2 / 720.0,
+            0.0,
+        ];
+        for (got, want) in a.iter().zip(want) {
+            assert!((got - want).abs() < 1e-14, "{a:?}");
+        }
+    }
+
+    #[test]
+    fn agrees_with_dormand_prince_on_a_nonlinear_spring() {
+        let beta = 3e8; // about 25 % stiffer at 100 µm
+        let osc = Oscillator {
+            m: M,
+            c: 1e-7,
+            f: 300e-6,
+        };
+        let mut w = Work::default();
+        let mut taylor = TaylorOscillator::new(tolerance(1e-12), 1e-8);
+        let y_t = taylor
+            .integrate(cubic(beta), &osc, 0.0, Vector2::zeros(), 3e-5, &mut w)
+            .unwrap();
+        let mut dp = DormandPrince::new(tolerance(1e-13), 1e-8);
+        let rhs = |_t: f64, y: &Vector2<f64>| -> Result<Vector2<f64>, ()> {
+            let k = K * y[0] + beta * y[0].powi(3);
+            Ok(Vector2::new(y[1], (osc.f - osc.c * y[1] - k) / M))
+        };
+        let y_d = dp
+            .integrate(rhs, 0.0, Vector2::zeros(), 3e-5, &mut w)
+            .unwrap();
+        assert!((y_t[0] - y_d[0]).abs() < 1e-10 * 1e-4, "{y_t} vs {y_d}");
+        assert!((y_t[1] - y_d[1]).abs() < 1e-10 * 100.0, "{y_t} vs {y_d}");
+    }
+
+    #[test]
+    fn one_long_call_equals_many_short_ones_and_meets_the_tolerance() {
+        let osc = Oscillator {
+            m: M,
+            c: 0.0,
+            f: 0.0,
+        };
+        let omega = (K / M).sqrt();
+        let y0 = Vector2::new(1e-5, 0.0);
+        let exact = |t: f64| 1e-5 * (omega * t).cos();
+        let mut w = Work::default();
+        let mut long = TaylorOscillator::new(tolerance(1e-10), 1e-8);
+        let y_long = long
+            .integrate(cubic(0.0), &osc, 0.0, y0, 1e-5, &mut w)
+            .unwrap();
+        let mut short = TaylorOscillator::new(tolerance(1e-10), 1e-8);
+        let mut y = y0;
+        for k in 0..769 {
+            let (a, b) = (k as f64 * 13e-9, ((k + 1) as f64 * 13e-9).min(1e-5));
+            y = short.integrate(cubic(0.0), &osc, a, y, b, &mut w).unwrap();
+        }
+        let y = short
+            .integrate(cubic(0.0), &osc, 769.0 * 13e-9, y, 1e-5, &mut w)
+            .unwrap();
+        assert!(
+            (y_long[0] - exact(1e-5)).abs() < 1e-9 * 1e-5,
+            "{}",
+            y_long[0] - exact(1e-5)
+        );
+        assert!(
+            (y[0] - exact(1e-5)).abs() < 1e-9 * 1e-5,
+            "{}",
+            y[0] - exact(1e-5)
+        );
+    }
+
+    #[test]
+    fn a_short_step_costs_one_jet() {
+        let osc = Oscillator {
+            m: M,
+            c: 1e-7,
+            f: 100e-6,
+        };
+        let mut taylor = TaylorOscillator::new(tolerance(1e-9), 5e-8);
+        let mut w = Work::default();
+        let mut y = Vector2::zeros();
+        for k in 0..1000 {
+            let t = k as f64 * 5e-8;
+            y = taylor
+                .integrate(cubic(3e8), &osc, t, y, t + 5e-8, &mut w)
+                .unwrap();
+        }
+        // A rejected step costs no jet; only the first steps out of rest need substeps (the
+        // motion is tiny, and its relative accuracy is what the tolerance asks for).
+        assert_eq!(w.evaluations, w.accepted + 1, "{w:?}");
+        assert!(w.accepted <= 1100, "{w:?}");
+    }
+
+    #[test]
+    fn a_refusal_is_localized() {
+        let osc = Oscillator {
+            m: M,
+            c: 0.0,
+            f: 1e-2,
+        };
+        let mut taylor = TaylorOscillator::new(tolerance(1e-9), 1e-8);
+        let mut w = Work::default();
+        let stopped = taylor
+            .integrate(cubic(0.0), &osc, 0.0, Vector2::zeros(), 1e-4, &mut w)
+            .unwrap_err();
+        assert_eq!(stopped.reason, StopReason::Refused("range"));
+        assert!(
+            stopped.y[0] <= 5e-4 && stopped.y[0] > 5e-4 * (1.0 - 1e-6),
+            "{}",
+            stopped.y[0]
+        );
+        assert!(stopped.t > 0.0 && stopped.t < 1e-4);
+    }
+}

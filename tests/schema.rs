@@ -1,0 +1,811 @@
+//! The model descriptions as another FMI implementation reads them, and FMU states that outlive
+//! the instance (and the process) that saved them.
+//!
+//! - rust-fmi's own reader (`fmi::fmi2::schema::Fmi2ModelDescription`) parses both XMLs and sees
+//!   the variables (names, value references, types, causality, variability, initial, start
+//!   values), the GUID, the model identifier, the log categories and the default experiment that
+//!   `build.rs` generated into `compliant_fmu::plant::interface` / `controller::interface`; every
+//!   output is listed in ModelStructure/Outputs.
+//! - Through the C ABI of the shared libraries (`target/release/*.so`): a state serialized by one
+//!   instance, which is then freed, restores into an instance created later, and into one in
+//!   another process, and both continue bit for bit as the original did.
+//! - The seed corpus of the state fuzzer (`fuzz/corpus/state/`) still decodes; regenerate it with
+//!   `REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed`.
+
+use compliant_fmu::controller::{self, Controller};
+use compliant_fmu::fmi::fmi2::binding::{
+    self as fmi2, Fmi2Binding, fmi2Byte, fmi2Component, fmi2FMUstate, fmi2Status,
+    fmi2ValueReference,
+};
+use compliant_fmu::fmi::fmi2::schema::{
+    Causality as XmlCausality, Fmi2ModelDescription, Initial as XmlInitial, ScalarVariableElement,
+    Variability as XmlVariability,
+};
+use compliant_fmu::fmi2::instance::{Instance, Status, StatusKind};
+use compliant_fmu::fmi2::logger::Logger;
+use compliant_fmu::fmi2::state::State;
+use compliant_fmu::fmi2::{Causality, Initial, Kind, Model, Start, Variability, Variable};
+use compliant_fmu::plant::{self, Plant};
+use std::ffi::CString;
+use std::path::{Path, PathBuf};
+use std::ptr::{null, null_mut};
+use std::str::FromStr;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The model descriptions through rust-fmi's reader.
+
+struct Interface {
+    xml: &'static str,
+    model_identifier: &'static str,
+    guid: &'static str,
+    variables: &'static [Variable],
+    categories: &'static [&'static str],
+    tolerance: f64,
+    step_size: f64,
+}
+
+const INTERFACES: [Interface; 2] = [
+    Interface {
+        xml: "modelDescription/CompliantMechanism.xml",
+        model_identifier: plant::interface::MODEL_IDENTIFIER,
+        guid: plant::interface::GUID,
+        variables: plant::interface::VARIABLES,
+        categories: plant::interface::LOG_CATEGORIES,
+        tolerance: plant::interface::DEFAULT_TOLERANCE,
+        step_size: plant::interface::DEFAULT_STEP_SIZE,
+    },
+    Interface {
+        xml: "modelDescription/FeedbackLinearizingController.xml",
+        model_identifier: controller::interface::MODEL_IDENTIFIER,
+        guid: controller::interface::GUID,
+        variables: controller::interface::VARIABLES,
+        categories: controller::interface::LOG_CATEGORIES,
+        tolerance: controller::interface::DEFAULT_TOLERANCE,
+        step_size: controller::interface::DEFAULT_STEP_SIZE,
+    },
+];
+
+fn causality(c: &XmlCausality) -> Causality {
+    match c {
+        XmlCausality::Parameter => Causality::Parameter,
+        XmlCausality::CalculatedParameter => Causality::CalculatedParameter,
+        XmlCausality::Input => Causality::Input,
+        XmlCausality::Output => Causality::Output,
+        XmlCausality::Local => Causality::Local,
+        XmlCausality::Independent => Causality::Independent,
+    }
+}
+
+fn variability(v: XmlVariability) -> Variability {
+    match v {
+        XmlVariability::Constant => Variability::Constant,
+        XmlVariability::Fixed => Variability::Fixed,
+        XmlVariability::Tunable => Variability::Tunable,
+        XmlVariability::Discrete => Variability::Discrete,
+        XmlVariability::Continuous => Variability::Continuous,
+    }
+}
+
+fn initial(i: &XmlInitial) -> Initial {
+    match i {
+        XmlInitial::Exact => Initial::Exact,
+        XmlInitial::Approx => Initial::Approx,
+        XmlInitial::Calculated => Initial::Calculated,
+    }
+}
+
+#[test]
+fn rust_fmi_reads_both_model_descriptions_as_the_generated_tables() {
+    for it in &INTERFACES {
+        let text = std::fs::read_to_string(root().join(it.xml)).expect("read the XML");
+        let md = Fmi2ModelDescription::from_str(&text)
+            .unwrap_or_else(|e| panic!("rust-fmi cannot read {}: {e}", it.xml));
+        let f = it.xml;
+        assert_eq!(md.fmi_version, "2.0", "{f}");
+        assert_eq!(md.guid, it.guid, "{f}: GUID");
+        assert_eq!(md.model_name, it.model_identifier, "{f}: modelName");
+        let cs = md.co_simulation.as_ref().expect("a CoSimulation element");
+        assert_eq!(cs.model_identifier, it.model_identifier, "{f}");
+        assert!(md.model_exchange.is_none(), "{f}: Co-Simulation only");
+        assert_eq!(cs.can_get_and_set_fmu_state, Some(true), "{f}");
+        assert_eq!(cs.can_serialize_fmu_state, Some(true), "{f}");
+        assert_eq!(
+            cs.can_be_instantiated_only_once_per_process,
+            Some(false),
+            "{f}"
+        );
+        let categories: Vec<&str> = md
+            .log_categories
+            .as_ref()
+            .map(|c| c.categories.iter().map(|c| c.name.as_str()).collect())
+            .unwrap_or_default();
+        assert_eq!(categories, it.categories, "{f}: LogCategories");
+        let de = md.default_experiment.as_ref().expect("a DefaultExperiment");
+        assert_eq!(de.tolerance, Some(it.tolerance), "{f}: tolerance");
+        assert_eq!(de.step_size, Some(it.step_size), "{f}: stepSize");
+
+        let read = &md.model_variables.variables;
+        assert_eq!(read.len(), it.variables.len(), "{f}: number of variables");
+        for (sv, v) in read.iter().zip(it.variables) {
+            let what = format!("{f}: variable '{}'", v.name);
+            assert_eq!(sv.name, v.name, "{what}: name (same order)");
+            assert_eq!(sv.value_reference, v.vr, "{what}: valueReference");
+            assert_eq!(causality(&sv.causality), v.causality, "{what}: causality");
+            assert_eq!(
+                variability(sv.variability.unwrap_or_default()),
+                v.variability,
+                "{what}: variability"
+            );
+            assert_eq!(
+                sv.initial.as_ref().map(initial),
+                v.initial,
+                "{what}: initial"
+            );
+            let (kind, start) = match &sv.elem {
+                ScalarVariableElement::Real(r) => (Kind::Real, r.start.map(Start::Real)),
+                ScalarVariableElement::Integer(i) => (Kind::Integer, i.start.map(Start::Integer)),
+                ScalarVariableElement::Boolean(b) => (Kind::Boolean, b.start.map(Start::Boolean)),
+                // rust-fmi keeps no attributes of these two.
+                ScalarVariableElement::Enumeration => (Kind::Enumeration, v.start),
+                ScalarVariableElement::String => (Kind::String, v.start),
+            };
+            assert_eq!(kind, v.kind, "{what}: type");
+            assert_eq!(start, v.start, "{what}: start");
+        }
+        // Value references are unique within a type family.
+        for (i, a) in it.variables.iter().enumerate() {
+            for b in &it.variables[i + 1..] {
+                assert!(
+                    a.vr != b.vr || a.kind.family() != b.kind.family(),
+                    "{f}: '{}' and '{}' share value reference {}",
+                    a.name,
+                    b.name,
+                    a.vr
+                );
+            }
+        }
+        // ModelStructure/Outputs lists exactly the outputs (1-based indices).
+        let mut listed: Vec<&str> = md
+            .model_structure
+            .outputs
+            .unknowns
+            .iter()
+            .map(|u| {
+                read.get(u.index as usize - 1)
+                    .unwrap_or_else(|| panic!("{f}: Outputs index {} out of range", u.index))
+                    .name
+                    .as_str()
+            })
+            .collect();
+        let mut outputs: Vec<&str> = it
+            .variables
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .map(|v| v.name)
+            .collect();
+        listed.sort_unstable();
+        outputs.sort_unstable();
+        assert_eq!(listed, outputs, "{f}: ModelStructure/Outputs");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// FMU states through the C ABI.
+
+fn library(crate_name: &str) -> Fmi2Binding {
+    let dir = match std::env::var_os("FMU_LIB_DIR") {
+        Some(d) => PathBuf::from(d),
+        None => std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root().join("target"))
+            .join("release"),
+    };
+    let path = dir.join(format!("lib{crate_name}.so"));
+    assert!(
+        path.is_file(),
+        "{} is missing: build the FMUs first (./build_fmu.sh, or cargo build --release --workspace)",
+        path.display()
+    );
+    // SAFETY: loading one of this product's FMU libraries, whose initializers are plain Rust.
+    unsafe { Fmi2Binding::new(&path) }
+        .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))
+}
+
+fn ok(status: fmi2Status, what: &str) {
+    assert!(
+        status == fmi2::fmi2Status_fmi2OK || status == fmi2::fmi2Status_fmi2Warning,
+        "{what} returned status {status}"
+    );
+}
+
+fn vr(table: &[Variable], name: &str) -> fmi2ValueReference {
+    table
+        .iter()
+        .find(|v| v.name == name)
+        .unwrap_or_else(|| panic!("no variable '{name}'"))
+        .vr
+}
+
+/// What a scenario needs to know about its FMU.
+struct Subject {
+    crate_name: &'static str,
+    guid: &'static str,
+    variables: &'static [Variable],
+}
+
+const PLANT: Subject = Subject {
+    crate_name: "compliant_mechanism",
+    guid: Plant::GUID,
+    variables: Plant::VARIABLES,
+};
+const CONTROLLER: Subject = Subject {
+    crate_name: "feedback_linearizing_controller",
+    guid: Controller::GUID,
+    variables: Controller::VARIABLES,
+};
+
+/// One instance driven through the C ABI.
+struct Fmu<'a> {
+    lib: &'a Fmi2Binding,
+    subject: &'a Subject,
+    c: fmi2Component,
+}
+
+impl<'a> Fmu<'a> {
+    fn new(lib: &'a Fmi2Binding, subject: &'a Subject, name: &str) -> Fmu<'a> {
+        let guid = CString::new(subject.guid).expect("GUID");
+        let name = CString::new(name).expect("name");
+        // SAFETY: valid strings; NULL callbacks are allowed.
+        let c = unsafe {
+            lib.fmi2Instantiate(
+                name.as_ptr(),
+                fmi2::fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                null(),
+                null(),
+                0,
+                0,
+            )
+        };
+        assert!(!c.is_null(), "fmi2Instantiate");
+        Fmu { lib, subject, c }
+    }
+
+    fn set(&self, name: &str, x: f64) {
+        let r = vr(self.subject.variables, name);
+        // SAFETY: one value reference, one value.
+        ok(unsafe { self.lib.fmi2SetReal(self.c, &r, 1, &x) }, name);
+    }
+
+    fn outputs(&self) -> Vec<u64> {
+        let vrs: Vec<fmi2ValueReference> = self
+            .subject
+            .variables
+            .iter()
+            .filter(|v| v.causality == Causality::Output && v.kind == Kind::Real)
+            .map(|v| v.vr)
+            .collect();
+        let mut x = vec![0.0; vrs.len()];
+        // SAFETY: equally long arrays.
+        ok(
+            unsafe {
+                self.lib
+                    .fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), x.as_mut_ptr())
+            },
+            "fmi2GetReal",
+        );
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    fn initialize(&self) {
+        // SAFETY: a live instance.
+        unsafe {
+            ok(
+                self.lib.fmi2SetupExperiment(self.c, 1, 1e-10, 0.0, 0, 0.0),
+                "fmi2SetupExperiment",
+            );
+            ok(self.lib.fmi2EnterInitializationMode(self.c), "enter");
+            ok(self.lib.fmi2ExitInitializationMode(self.c), "exit");
+        }
+    }
+
+    fn time(&self) -> f64 {
+        let mut t = f64::NAN;
+        // SAFETY: a live instance, a writable Real.
+        ok(
+            unsafe {
+                self.lib.fmi2GetRealStatus(
+                    self.c,
+                    fmi2::fmi2StatusKind_fmi2LastSuccessfulTime,
+                    &mut t,
+                )
+            },
+            "fmi2GetRealStatus",
+        );
+        t
+    }
+
+    /// Step k of a scenario: inputs that depend on k only, then one step of 20 ns; the outputs.
+    fn step(&self, k: usize) -> Vec<u64> {
+        let t = k as f64 * 2e-8;
+        let s = (k as f64 * 0.01).sin();
+        if self.subject.guid == Plant::GUID {
+            self.set("F", 120e-6 * (1.0 + 0.5 * s));
+        } else {
+            self.set("x", 20e-6 * (1.0 + s));
+            self.set("v", 0.3 * s);
+        }
+        let out = self.outputs();
+        // SAFETY: a live instance.
+        ok(
+            unsafe { self.lib.fmi2DoStep(self.c, t, 2e-8, 1) },
+            "fmi2DoStep",
+        );
+        out
+    }
+
+    /// The instance's state as bytes (the FMU state is freed again).
+    fn serialize(&self) -> Vec<u8> {
+        let mut s: fmi2FMUstate = null_mut();
+        let mut size = 0;
+        // SAFETY: a live instance; the slot holds NULL; the buffer has `size` bytes.
+        unsafe {
+            ok(self.lib.fmi2GetFMUstate(self.c, &mut s), "fmi2GetFMUstate");
+            ok(
+                self.lib.fmi2SerializedFMUstateSize(self.c, s, &mut size),
+                "fmi2SerializedFMUstateSize",
+            );
+            let mut buffer = vec![0 as fmi2Byte; size];
+            ok(
+                self.lib
+                    .fmi2SerializeFMUstate(self.c, s, buffer.as_mut_ptr(), size),
+                "fmi2SerializeFMUstate",
+            );
+            ok(
+                self.lib.fmi2FreeFMUstate(self.c, &mut s),
+                "fmi2FreeFMUstate",
+            );
+            assert!(s.is_null());
+            buffer.into_iter().map(|b| b as u8).collect()
+        }
+    }
+
+    /// Restores the instance from bytes (through a fresh FMU state, freed afterwards).
+    fn restore(&self, bytes: &[u8]) {
+        let data: Vec<fmi2Byte> = bytes.iter().map(|b| *b as fmi2Byte).collect();
+        let mut s: fmi2FMUstate = null_mut();
+        // SAFETY: a live instance; `data` has its length; the slot holds NULL.
+        unsafe {
+            ok(
+                self.lib
+                    .fmi2DeSerializeFMUstate(self.c, data.as_ptr(), data.len(), &mut s),
+                "fmi2DeSerializeFMUstate",
+            );
+            ok(self.lib.fmi2SetFMUstate(self.c, s), "fmi2SetFMUstate");
+            ok(
+                self.lib.fmi2FreeFMUstate(self.c, &mut s),
+                "fmi2FreeFMUstate",
+            );
+        }
+    }
+}
+
+impl Drop for Fmu<'_> {
+    fn drop(&mut self) {
+        // SAFETY: a live instance, freed once.
+        unsafe { self.lib.fmi2FreeInstance(self.c) }
+    }
+}
+
+const BEFORE: usize = 400;
+const AFTER: usize = 400;
+
+/// Runs the scenario on a first instance: `BEFORE` steps, serialize, `AFTER` more steps.
+/// Returns the bytes, the time they were taken at, and the outputs after them.
+fn original(lib: &Fmi2Binding, subject: &Subject) -> (Vec<u8>, f64, Vec<Vec<u64>>) {
+    let a = Fmu::new(lib, subject, "original");
+    if subject.guid == Controller::GUID {
+        // A profile of its own, so that restoring the default would show.
+        let r = vr(subject.variables, "profile");
+        let text = c"dwell 1us; rise 4us to 70deg poly345; dwell 2us; return 4us harmonic".as_ptr();
+        // SAFETY: one value reference, one string.
+        ok(
+            unsafe { lib.fmi2SetString(a.c, &r, 1, &text) },
+            "fmi2SetString",
+        );
+    } else {
+        a.set("c", 2e-7);
+    }
+    a.initialize();
+    for k in 0..BEFORE {
+        a.step(k);
+    }
+    let bytes = a.serialize();
+    let time = a.time();
+    let after = (BEFORE..BEFORE + AFTER).map(|k| a.step(k)).collect();
+    (bytes, time, after)
+}
+
+fn continued(fmu: &Fmu, bytes: &[u8], time: f64) -> Vec<Vec<u64>> {
+    fmu.restore(bytes);
+    assert_eq!(fmu.time().to_bits(), time.to_bits(), "restored time");
+    (BEFORE..BEFORE + AFTER).map(|k| fmu.step(k)).collect()
+}
+
+fn assert_same(subject: &Subject, want: &[Vec<u64>], got: &[Vec<u64>], how: &str) {
+    assert_eq!(want.len(), got.len());
+    for (k, (a, b)) in want.iter().zip(got).enumerate() {
+        assert!(
+            a == b,
+            "{}: restored {how}, step {} differs: {a:x?} vs {b:x?}",
+            subject.crate_name,
+            BEFORE + k
+        );
+    }
+}
+
+#[test]
+fn a_serialized_state_restores_in_an_instance_created_later() {
+    for subject in [&PLANT, &CONTROLLER] {
+        let lib = library(subject.crate_name);
+        let (bytes, time, want) = original(&lib, subject);
+        // The original instance is gone; the heap has moved on.
+        let clutter: Vec<Vec<u8>> = (0..64).map(|n| vec![n as u8; 100 + 37 * n]).collect();
+        let others: Vec<Fmu> = (0..3)
+            .map(|n| Fmu::new(&lib, subject, &format!("other{n}")))
+            .collect();
+        let later = Fmu::new(&lib, subject, "later");
+        drop(clutter);
+        let got = continued(&later, &bytes, time);
+        drop(others);
+        assert_same(subject, &want, &got, "in a later instance");
+    }
+}
+
+const CHILD_ENV: &str = "SCHEMA_TEST_RESTORE_FROM";
+
+/// The parent half of `a_serialized_state_restores_in_another_process`: restores the state from
+/// the file named in the environment and checks the continuation (a no-op in a normal run).
+#[test]
+fn child_process_continues_from_a_state_file() {
+    let Some(path) = std::env::var_os(CHILD_ENV) else {
+        return;
+    };
+    let data = std::fs::read(&path).expect("the state file");
+    let subject = if data[0] == 0 { &PLANT } else { &CONTROLLER };
+    let time = f64::from_le_bytes(data[1..9].try_into().expect("8 bytes"));
+    let n = u32::from_le_bytes(data[9..13].try_into().expect("4 bytes")) as usize;
+    let bytes = &data[13..13 + n];
+    let want: Vec<Vec<u64>> = data[13 + n..]
+        .chunks_exact(8)
+        .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect::<Vec<u64>>()
+        .chunks_exact((data.len() - 13 - n) / 8 / AFTER)
+        .map(|c| c.to_vec())
+        .collect();
+    let lib = library(subject.crate_name);
+    let fmu = Fmu::new(&lib, subject, "child");
+    let got = continued(&fmu, bytes, time);
+    assert_same(subject, &want, &got, "in another process");
+}
+
+#[test]
+fn a_serialized_state_restores_in_another_process() {
+    let exe = std::env::current_exe().expect("the test binary");
+    for (code, subject) in [(0u8, &PLANT), (1, &CONTROLLER)] {
+        let lib = library(subject.crate_name);
+        let (bytes, time, want) = original(&lib, subject);
+        let mut data = vec![code];
+        data.extend_from_slice(&time.to_le_bytes());
+        data.extend_from_slice(&(bytes.len() as u32).to_le_bytes());
+        data.extend_from_slice(&bytes);
+        for x in want.iter().flatten() {
+            data.extend_from_slice(&x.to_le_bytes());
+        }
+        let path = std::env::temp_dir().join(format!(
+            "compliant_fmu_state_{}_{}.bin",
+            std::process::id(),
+            subject.crate_name
+        ));
+        std::fs::write(&path, &data).expect("write the state file");
+        let out = std::process::Command::new(&exe)
+            .args([
+                "--exact",
+                "child_process_continues_from_a_state_file",
+                "--test-threads=1",
+            ])
+            .env(CHILD_ENV, &path)
+            .output()
+            .expect("run the test binary again");
+        let _ = std::fs::remove_file(&path);
+        assert!(
+            out.status.success(),
+            "{}: the child process failed:\n{}\n{}",
+            subject.crate_name,
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("1 passed"),
+            "the child ran no test"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The state fuzzer's seed corpus (fuzz/corpus/state/): a mode byte (bit 0: controller, bit 1:
+// payload only) and a state.
+
+fn logger<M: Model>() -> Logger {
+    // SAFETY: a NULL callback table is allowed.
+    unsafe { Logger::new(null(), "seed", M::LOG_CATEGORIES, false) }
+}
+
+fn expect_ok(status: Status, what: &str) {
+    assert!(
+        matches!(status, Status::Ok | Status::Warning),
+        "{what}: {status:?}"
+    );
+}
+
+fn plant_seeds() -> Vec<(&'static str, Vec<u8>)> {
+    let v = Plant::VARIABLES;
+    let mut out = Vec::new();
+    let mut i = Instance::<Plant>::new(logger::<Plant>());
+    out.push(("instantiated", i.save_state().expect("save")));
+    expect_ok(i.setup_experiment(Some(1e-10), 0.0, Some(1e-3)), "setup");
+    expect_ok(
+        i.set_real(&[vr(v, "F"), vr(v, "c")], &[100e-6, 2e-7]),
+        "set",
+    );
+    expect_ok(i.enter_initialization_mode(), "enter");
+    out.push(("initialization", i.save_state().expect("save")));
+    expect_ok(i.exit_initialization_mode(), "exit");
+    for k in 0..50 {
+        expect_ok(i.do_step(k as f64 * 2e-8, 2e-8), "step");
+    }
+    out.push(("stepping", i.save_state().expect("save")));
+    expect_ok(i.terminate(), "terminate");
+    out.push(("terminated", i.save_state().expect("save")));
+    for (name, model) in [("rational-fit", 2), ("linear", 3)] {
+        let mut i = Instance::<Plant>::new(logger::<Plant>());
+        expect_ok(
+            i.set_integer(&[vr(v, "stiffness_model")], &[model]),
+            "model",
+        );
+        expect_ok(i.set_real(&[vr(v, "x0"), vr(v, "v0")], &[10e-6, 0.1]), "x0");
+        expect_ok(i.enter_initialization_mode(), "enter");
+        expect_ok(i.exit_initialization_mode(), "exit");
+        expect_ok(i.do_step(0.0, 1e-6), "step");
+        out.push((name, i.save_state().expect("save")));
+    }
+    let mut i = Instance::<Plant>::new(logger::<Plant>());
+    expect_ok(i.set_real(&[vr(v, "F")], &[1.0]), "F");
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.exit_initialization_mode(), "exit");
+    let mut t = 0.0;
+    while i.do_step(t, 1e-6) != Status::Discard {
+        t += 1e-6;
+        assert!(t < 1e-3, "never discarded");
+    }
+    assert_eq!(i.state(), State::StepFailed);
+    out.push(("step-failed", i.save_state().expect("save")));
+    out
+}
+
+fn controller_seeds() -> Vec<(&'static str, Vec<u8>)> {
+    let v = Controller::VARIABLES;
+    let mut out = Vec::new();
+    let mut i = Instance::<Controller>::new(logger::<Controller>());
+    out.push(("instantiated", i.save_state().expect("save")));
+    expect_ok(i.setup_experiment(None, 0.0, Some(2e-4)), "setup");
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.set_string(&[vr(v, "profile")], &["case2"]), "profile");
+    expect_ok(
+        i.set_real(&[vr(v, "r"), vr(v, "l")], &[100e-6, 400e-6]),
+        "case2 crank",
+    );
+    out.push(("initialization", i.save_state().expect("save")));
+    expect_ok(i.exit_initialization_mode(), "exit");
+    for k in 0..200 {
+        let x = 1e-7 * k as f64;
+        expect_ok(i.set_real(&[vr(v, "x"), vr(v, "v")], &[x, 5.0]), "inputs");
+        expect_ok(i.do_step(k as f64 * 2e-8, 2e-8), "step");
+    }
+    out.push(("stepping", i.save_state().expect("save")));
+    expect_ok(i.terminate(), "terminate");
+    out.push(("terminated", i.save_state().expect("save")));
+
+    let mut i = Instance::<Controller>::new(logger::<Controller>());
+    expect_ok(i.set_integer(&[vr(v, "reference")], &[2]), "external");
+    expect_ok(i.set_real(&[vr(v, "Ki")], &[1e15]), "Ki");
+    expect_ok(
+        i.set_boolean(&[vr(v, "sampled_data_compensation")], &[false]),
+        "sdc",
+    );
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.exit_initialization_mode(), "exit");
+    for k in 0..20 {
+        let s = k as f64 * 0.1;
+        let refs = [vr(v, "x_ref_in"), vr(v, "v_ref_in"), vr(v, "a_ref_in")];
+        expect_ok(i.set_real(&refs, &[10e-6 * s, 1.0, 1e3]), "references");
+        expect_ok(i.do_step(k as f64 * 2e-8, 2e-8), "step");
+    }
+    out.push(("external-reference", i.save_state().expect("save")));
+
+    let mut i = Instance::<Controller>::new(logger::<Controller>());
+    let text = "# a grammar profile\nrise 10us to 60deg linear(0.2); dwell 5us\n\
+                rise 5us by 10deg poly345; return 15us triangle; hold 1us";
+    expect_ok(i.set_string(&[vr(v, "profile")], &[text]), "profile");
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.exit_initialization_mode(), "exit");
+    expect_ok(i.do_step(0.0, 1e-7), "step");
+    out.push(("grammar-profile", i.save_state().expect("save")));
+    out
+}
+
+/// The payload of framed state bytes (between the header and the checksum).
+fn payload(bytes: &[u8]) -> &[u8] {
+    let guid_len = u32::from_le_bytes(bytes[10..14].try_into().expect("4 bytes")) as usize;
+    &bytes[14 + guid_len + 4..bytes.len() - 8]
+}
+
+fn frame(guid: &str, payload: &[u8]) -> Vec<u8> {
+    let mut out = b"CFMUSTv\0".to_vec();
+    out.extend_from_slice(&1u16.to_le_bytes());
+    out.extend_from_slice(&(guid.len() as u32).to_le_bytes());
+    out.extend_from_slice(guid.as_bytes());
+    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    out.extend_from_slice(payload);
+    let sum = out.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    out.extend_from_slice(&sum.to_le_bytes());
+    out
+}
+
+#[test]
+fn fuzz_seed_states_decode() {
+    let dir = root().join("fuzz/corpus/state");
+    if std::env::var_os("REGENERATE_FUZZ_SEEDS").is_some() {
+        std::fs::create_dir_all(&dir).expect("corpus folder");
+        for (model, seeds) in [(0u8, plant_seeds()), (1, controller_seeds())] {
+            let who = ["plant", "controller"][model as usize];
+            for (name, bytes) in seeds {
+                let mut whole = vec![model];
+                whole.extend_from_slice(&bytes);
+                std::fs::write(dir.join(format!("{who}-{name}.bin")), whole).expect("write");
+                let mut part = vec![model | 2];
+                part.extend_from_slice(payload(&bytes));
+                std::fs::write(dir.join(format!("{who}-{name}.payload")), part).expect("write");
+            }
+        }
+    }
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).expect("fuzz/corpus/state") {
+        let path = entry.expect("entry").path();
+        let data = std::fs::read(&path).expect("read a seed");
+        let (mode, body) = data.split_first().expect("not empty");
+        let controller = mode & 1 != 0;
+        let guid = if controller {
+            Controller::GUID
+        } else {
+            Plant::GUID
+        };
+        let bytes = if mode & 2 != 0 {
+            frame(guid, body)
+        } else {
+            body.to_vec()
+        };
+        let decoded = if controller {
+            Instance::<Controller>::validate_state(&bytes)
+        } else {
+            Instance::<Plant>::validate_state(&bytes)
+        };
+        assert!(
+            decoded.is_ok(),
+            "{} no longer decodes ({decoded:?}): regenerate the seeds with \
+             REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed",
+            path.display()
+        );
+        n += 1;
+    }
+    assert!(n >= 20, "only {n} seeds in {}", dir.display());
+}
+
+/// The seeds generated here cover every life-cycle state an FMU state can hold but `error`.
+#[test]
+fn fuzz_seeds_cover_the_life_cycle() {
+    let mut seen = Vec::new();
+    for (_, bytes) in plant_seeds().into_iter().chain(controller_seeds()) {
+        let p = 14 + u32::from_le_bytes(bytes[10..14].try_into().expect("4")) as usize + 4;
+        let code = u32::from_le_bytes(bytes[p..p + 4].try_into().expect("4"));
+        seen.push(State::from_code(code).expect("a savable state"));
+    }
+    for s in [
+        State::Instantiated,
+        State::InitializationMode,
+        State::StepComplete,
+        State::StepFailed,
+        State::Terminated,
+    ] {
+        assert!(seen.contains(&s), "no seed in {s}");
+    }
+    // And a restored seed reports its time.
+    let (_, bytes) = &plant_seeds()[2];
+    let mut i = Instance::<Plant>::new(logger::<Plant>());
+    assert_eq!(i.restore_state("test", bytes), Status::Ok);
+    let t = i
+        .real_status(StatusKind::LastSuccessfulTime)
+        .expect("a time");
+    assert!((t - 50.0 * 2e-8).abs() < 1e-20, "{t}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// What the state fuzzer found.
+
+/// Offsets in the payload of an instance's state: u32 life-cycle state, f64 time, then the
+/// stop time and the tolerance, each a flag byte and an f64.
+const STOP_FLAG: usize = 12;
+const TOLERANCE_FLAG: usize = 21;
+
+fn with_payload(bytes: &[u8], edit: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+    let mut p = payload(bytes).to_vec();
+    edit(&mut p);
+    frame(Plant::GUID, &p)
+}
+
+/// fuzz/run.sh, target `state`, within seconds: bytes whose absent stop time or tolerance
+/// carries a non-zero f64 validate, but save back with 0.0 there (they do not round-trip).
+#[test]
+fn fuzz_found_validated_state_bytes_round_trip() {
+    let seed = &plant_seeds()[2].1;
+    for flag in [STOP_FLAG, TOLERANCE_FLAG] {
+        let bytes = with_payload(seed, |p| {
+            p[flag] = 0;
+            p[flag + 1..flag + 9].copy_from_slice(&1.5f64.to_le_bytes());
+        });
+        if Instance::<Plant>::validate_state(&bytes).is_err() {
+            continue; // refused: fine
+        }
+        let mut i = Instance::<Plant>::new(logger::<Plant>());
+        assert_eq!(i.restore_state("test", &bytes), Status::Ok);
+        let again = i.save_state().expect("save");
+        assert!(
+            again == bytes,
+            "an absent value with payload bits at payload offset {flag} validates but does not round-trip"
+        );
+    }
+}
+
+/// The same field, present: a NaN or negative tolerance, or a NaN stop time, is accepted from
+/// state bytes although fmi2SetupExperiment refuses each.
+#[test]
+fn fuzz_found_state_bytes_with_an_impossible_experiment_are_refused() {
+    let seed = &plant_seeds()[0].1; // instantiated
+    for (flag, value) in [
+        (TOLERANCE_FLAG, f64::NAN),
+        (TOLERANCE_FLAG, -1.0),
+        (TOLERANCE_FLAG, 0.0),
+        (STOP_FLAG, f64::NAN),
+        (STOP_FLAG, f64::NEG_INFINITY),
+    ] {
+        let bytes = with_payload(seed, |p| {
+            p[flag] = 1;
+            p[flag + 1..flag + 9].copy_from_slice(&value.to_le_bytes());
+        });
+        let what = if flag == STOP_FLAG {
+            "stop time"
+        } else {
+            "tolerance"
+        };
+        assert!(
+            Instance::<Plant>::validate_state(&bytes).is_err(),
+            "an FMU state with the {what} {value} is accepted"
+        );
+    }
+}

@@ -1,0 +1,665 @@
+"""FMU state of both FMUs (fmi2GetFMUstate / SetFMUstate / FreeFMUstate / SerializeFMUstate /
+DeSerializeFMUstate) and fmi2Reset, driven through fmpy's FMU2Slave function table:
+
+- a rollback and re-step of the closed loop (case1) is bit-identical to the first pass, also
+  when the snapshot is restored twice, into other instances, or through serialized bytes;
+- a state serialized in this process restores in another process, which continues bit for bit
+  as this one does;
+- truncated (every prefix), corrupted (every single bit flipped), padded, foreign (the other
+  FMU's, random, empty) and forged bytes (a correct checksum around impossible contents) get
+  fmi2Error and a log line, never a crash, and neither the instance nor a reused FMU state
+  changes;
+- after fmi2Discard (the plant driven past its range, stepFailed) fmi2SetFMUstate back to a
+  saved state lets stepping continue exactly as if the excursion never happened;
+- after fmi2Reset, from any state, the next run of both FMUs is bit-identical to fresh
+  instances', whatever parameters, tolerance and times the previous run used.
+
+The harness (Library, Instance) is the one of tests/test_robustness.py.
+
+Build first: ./build_fmu.sh.  Run: .venv/bin/python -m pytest tests/test_fmu_state.py -q
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import pathlib
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from fmpy.fmi2 import (
+    fmi2Discard,
+    fmi2Error,
+    fmi2FMUstate,
+    fmi2OK,
+    fmi2Real,
+    fmi2ValueReference,
+    fmi2Warning,
+)
+
+from test_robustness import (  # noqa: F401  (fixtures are used by name)
+    BIG_FORCE,
+    Instance,
+    Library,
+    controller_lib,
+    drive,
+    lib,
+    make,
+    plant_lib,
+    refused,
+)
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+CASES = {name: json.loads((ROOT / "cases" / f"{name}.json").read_text()) for name in ("case1", "case2")}
+CASE1 = CASES["case1"]
+H = CASE1["step_size"]
+assert CASES["case2"]["step_size"] == H
+
+# =============================================================================================
+# The closed loop, as cosim/master.py couples it, with snapshots in between
+# =============================================================================================
+
+
+class Loop:
+    """Plant and controller coupled at every communication point t_k = k h: plant x, v ->
+    controller x, v; controller F -> plant F; then both step from t_k. `run` records every
+    output of both FMUs at every point it passes."""
+
+    def __init__(self, plant: Instance, controller: Instance, h: float = H):
+        self.p, self.c, self.h = plant, controller, h
+        self.p_out = plant.lib.outputs
+        self.c_out = controller.lib.outputs
+        vrs = lambda inst, names: (fmi2ValueReference * len(names))(*[inst.vr(n) for n in names])  # noqa: E731
+        self._p_out = vrs(plant, self.p_out)
+        self._c_out = vrs(controller, self.c_out)
+        self._c_in = vrs(controller, ["x", "v"])
+        self._p_in = vrs(plant, ["F"])
+        self._pbuf = (fmi2Real * len(self.p_out))()
+        self._cbuf = (fmi2Real * len(self.c_out))()
+        self._xv = (fmi2Real * 2)()
+        self._f = (fmi2Real * 1)()
+        self.x_i = self.p_out.index("x")
+        self.v_i = self.p_out.index("v")
+        self.f_i = self.c_out.index("F")
+
+    @property
+    def columns(self) -> list[str]:
+        return [f"plant.{n}" for n in self.p_out] + [f"controller.{n}" for n in self.c_out]
+
+    def initialize(self, case: dict = CASE1, tolerance=None, start=0.0, stop=None) -> None:
+        for inst, params in ((self.p, case["plant"]), (self.c, dict(case["controller"]))):
+            assert inst.setup(tolerance, start, stop) == fmi2OK
+            for name, value in params.items():
+                assert inst.set(name, value) == fmi2OK, (name, value, inst.log[-1:])
+        if "T_s" not in case["controller"]:
+            assert self.c.set("T_s", self.h) == fmi2OK
+        for inst in (self.p, self.c):
+            assert inst.call("fmi2EnterInitializationMode") == fmi2OK
+        self.exchange()
+        for inst in (self.p, self.c):
+            assert inst.call("fmi2ExitInitializationMode") == fmi2OK, inst.log[-1:]
+
+    def exchange(self) -> np.ndarray:
+        """Plant outputs -> controller -> plant F at the current point; returns all outputs."""
+        p, c = self.p, self.c
+        assert p.call("fmi2GetReal", self._p_out, len(self.p_out), self._pbuf) == fmi2OK
+        self._xv[0], self._xv[1] = self._pbuf[self.x_i], self._pbuf[self.v_i]
+        assert c.call("fmi2SetReal", self._c_in, 2, self._xv) == fmi2OK
+        assert c.call("fmi2GetReal", self._c_out, len(self.c_out), self._cbuf) == fmi2OK
+        self._f[0] = self._cbuf[self.f_i]
+        assert p.call("fmi2SetReal", self._p_in, 1, self._f) == fmi2OK
+        return np.array(self._pbuf[:] + self._cbuf[:], dtype=float)
+
+    def run(self, k0: int, n: int) -> np.ndarray:
+        """Steps k0 .. k0 + n - 1; rows: the outputs at t_k0 .. t_(k0+n)."""
+        rows = np.empty((n + 1, len(self.p_out) + len(self.c_out)))
+        for j, k in enumerate(range(k0, k0 + n)):
+            rows[j] = self.exchange()
+            t = k * self.h
+            for inst in (self.p, self.c):
+                status = inst.step(t, self.h)
+                assert status in (fmi2OK, fmi2Warning), (inst.name, k, status, inst.log[-2:])
+        rows[n] = self.exchange()
+        return rows
+
+    def save(self) -> tuple[fmi2FMUstate, fmi2FMUstate]:
+        return self.p.get_state(), self.c.get_state()
+
+    def restore(self, states) -> None:
+        for inst, s in zip((self.p, self.c), states):
+            assert inst.set_state(s) == fmi2OK, inst.log[-1:]
+
+
+def bits(a: np.ndarray) -> np.ndarray:
+    """The IEEE 754 bit patterns: equality of these is equality bit for bit (NaN, -0.0)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def assert_bit_identical(a: np.ndarray, b: np.ndarray, columns=None) -> None:
+    assert a.shape == b.shape
+    differ = bits(a) != bits(b)
+    if differ.any():
+        row, col = np.argwhere(differ)[0]
+        name = columns[col] if columns else col
+        raise AssertionError(
+            f"{differ.sum()} values differ; first at row {row}, {name}: {a[row, col]!r} vs {b[row, col]!r}"
+        )
+
+
+@pytest.fixture
+def loop(plant_lib, controller_lib, make):
+    """A factory of coupled pairs of fresh instances."""
+
+    def factory(tag: str = "") -> Loop:
+        return Loop(make(plant_lib, f"plant{tag}"), make(controller_lib, f"controller{tag}"))
+
+    return factory
+
+
+K, M = 250, 400  # snapshot 5 us into case1's first rise; re-step 8 us, into the first dwell
+
+
+# =============================================================================================
+# 1. Rollback and re-step: bit-identical
+# =============================================================================================
+
+
+@pytest.mark.parametrize(
+    "case, k", [("case1", 0), ("case1", K), ("case2", 1400)],
+    ids=["case1-at-start", "case1-in-rise", "case2-late"],
+)
+def test_rollback_and_restep_of_the_closed_loop_is_bit_identical(loop, case, k):
+    spec = CASES[case]
+    a = loop("a")
+    a.initialize(spec)
+    a.run(0, k)
+    states = a.save()
+    first = a.run(k, M)
+    # the loop is doing something: the shuttle moves and the controller works against it
+    cols = a.columns
+    assert np.ptp(first[:, cols.index("plant.x")]) > 5e-6
+    assert np.ptp(first[:, cols.index("controller.F")]) > 1e-5
+    a.restore(states)
+    second = a.run(k, M)
+    assert_bit_identical(first, second, cols)
+    # the same snapshot again (an FMU state is not used up by restoring it)
+    a.restore(states)
+    assert_bit_identical(first, a.run(k, M), cols)
+    # an uninterrupted twin that never took a snapshot agrees too
+    b = loop("b")
+    b.initialize(spec)
+    b.run(0, k)
+    assert_bit_identical(first, b.run(k, M), cols)
+    # restored into other, freshly instantiated instances (no set-up, no initialization)
+    c = loop("c")
+    c.restore(states)
+    assert_bit_identical(first, c.run(k, M), cols)
+    for inst, s in zip((a.p, a.c), states):
+        assert inst.free_state(s) == fmi2OK
+        assert not s.value  # fmi2FreeFMUstate sets *FMUstate = NULL
+
+
+def test_get_fmu_state_reuses_the_given_state_and_serialized_round_trips(loop):
+    a = loop()
+    a.initialize()
+    a.run(0, 50)
+    states = a.save()
+    handles = [s.value for s in states]
+    a.run(50, 100)
+    # fmi2GetFMUstate with *FMUstate non-NULL overwrites that state in place
+    for inst, s, handle in zip((a.p, a.c), states, handles):
+        inst.get_state(into=s)
+        assert s.value == handle
+    blobs = [inst.serialize(s) for inst, s in zip((a.p, a.c), states)]
+    first = a.run(150, 200)
+    # deserialize into new FMU states, restore, re-run
+    restored = []
+    for inst, blob in zip((a.p, a.c), blobs):
+        status, s = inst.deserialize(blob)
+        assert status == fmi2OK, inst.log[-1:]
+        assert inst.serialize(s) == blob
+        restored.append(s)
+    a.restore(restored)
+    assert [inst.snapshot_bytes() for inst in (a.p, a.c)] == blobs
+    assert_bit_identical(first, a.run(150, 200), a.columns)
+    # deserializing into an existing FMU state replaces its contents
+    for inst, s, blob in zip((a.p, a.c), states, blobs):
+        inst.get_state(into=s)  # now the state at t_350
+        assert inst.serialize(s) != blob
+        status, same = inst.deserialize(blob, into=s)
+        assert status == fmi2OK and same.value == s.value
+        assert inst.serialize(s) == blob
+    for inst, mine in zip((a.p, a.c), zip(states, restored)):
+        for s in mine:
+            assert inst.free_state(s) == fmi2OK
+
+
+def test_states_saved_in_every_life_cycle_state_restore_that_state(lib, make):
+    inst = make(lib)
+    saved = {"instantiated": inst.get_state()}
+    assert inst.setup() == fmi2OK and inst.call("fmi2EnterInitializationMode") == fmi2OK
+    saved["initializationMode"] = inst.get_state()
+    assert inst.call("fmi2ExitInitializationMode") == fmi2OK
+    drive(inst, 3)
+    saved["stepComplete"] = inst.get_state()
+    assert inst.call("fmi2Terminate") == fmi2OK
+    saved["terminated"] = inst.get_state()
+    for state, s in saved.items():
+        assert inst.set_state(s) == fmi2OK
+        assert inst.state() == state
+    # from initialization mode the saved instance goes on as a fresh one does
+    assert inst.set_state(saved["initializationMode"]) == fmi2OK
+    assert inst.call("fmi2ExitInitializationMode") == fmi2OK
+    drive(inst, 3)
+    twin = make(lib, "twin")
+    twin.initialize()
+    drive(twin, 3)
+    assert inst.snapshot_bytes() == twin.snapshot_bytes()
+    for s in saved.values():
+        assert inst.free_state(s) == fmi2OK
+
+
+# =============================================================================================
+# 2. Serialized in one process, restored in another
+# =============================================================================================
+
+CHILD = textwrap.dedent(
+    """
+    import os
+    import sys
+    import numpy as np
+    from fmpy import extract
+    tests, out, k, m, plant_fmu, controller_fmu, plant_state, controller_state = sys.argv[1:9]
+    sys.path[:0] = [tests]
+    from test_robustness import Instance, Library
+    from test_fmu_state import Loop
+    # its own extraction: another copy of each shared library, loaded at another address
+    unpack = lambda fmu, d: extract(fmu, os.path.abspath(d))
+    plant = Instance(Library(plant_fmu, unpack(plant_fmu, "plant_B")), "plant-B")
+    controller = Instance(
+        Library(controller_fmu, unpack(controller_fmu, "controller_B")), "controller-B"
+    )
+    loop = Loop(plant, controller)
+    states = []
+    for inst, path in ((plant, plant_state), (controller, controller_state)):
+        status, s = inst.deserialize(open(path, "rb").read())
+        assert status == 0, inst.log
+        states.append(s)
+    loop.restore(states)  # straight from instantiated: no set-up, no initialization
+    np.save(out, loop.run(int(k), int(m)))
+    for inst, s in zip((plant, controller), states):
+        assert inst.free_state(s) == 0
+        inst.free()
+    print("continued", int(m), "steps")
+    """
+)
+
+
+def test_a_state_serialized_here_continues_bit_for_bit_in_another_process(
+    loop, plant_fmu, controller_fmu, tmp_path
+):
+    a = loop()
+    a.initialize()
+    a.run(0, K)
+    paths = []
+    for inst, name in ((a.p, "plant.state"), (a.c, "controller.state")):
+        s = inst.get_state()
+        path = tmp_path / name
+        path.write_bytes(inst.serialize(s))
+        assert inst.free_state(s) == fmi2OK
+        paths.append(str(path))
+    here = a.run(K, M)
+    out = tmp_path / "there.npy"
+    child = subprocess.run(
+        [sys.executable, "-c", CHILD, str(ROOT / "tests"), str(out), str(K), str(M),
+         plant_fmu, controller_fmu, *paths],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path,
+    )
+    assert child.returncode == 0, child.stderr[-3000:]
+    assert f"continued {M} steps" in child.stdout
+    assert_bit_identical(here, np.load(out), a.columns)
+
+
+# =============================================================================================
+# 3. Truncated, corrupted, foreign and forged bytes
+# =============================================================================================
+
+
+def fnv1a64(data: bytes) -> int:
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+class Frame:
+    """The framing of src/fmi2/bytes.rs: magic (8), version (u16), GUID (u32 length + text),
+    payload length (u32), payload, FNV-1a 64 checksum of everything before it (u64, LE)."""
+
+    def __init__(self, data: bytes):
+        n_guid = int.from_bytes(data[10:14], "little")
+        self.head = 14 + n_guid + 4
+        self.payload = bytearray(data[self.head : -8])
+        assert int.from_bytes(data[self.head - 4 : self.head], "little") == len(self.payload)
+        self.header = data[: self.head]
+        assert fnv1a64(data[:-8]) == int.from_bytes(data[-8:], "little")
+
+    def forge(self, offset: int, raw: bytes) -> bytes:
+        """The bytes with payload[offset:offset+len(raw)] replaced and a correct checksum."""
+        p = bytearray(self.payload)
+        p[offset : offset + len(raw)] = raw
+        body = self.header + bytes(p)
+        return body + fnv1a64(body).to_bytes(8, "little")
+
+
+def f64(x: float) -> bytes:
+    return np.float64(x).tobytes()
+
+
+def i32(n: int) -> bytes:
+    return int(n).to_bytes(4, "little", signed=True)
+
+
+def u32(n: int) -> bytes:
+    return int(n).to_bytes(4, "little")
+
+
+# Payload offsets (src/fmi2/instance.rs state_bytes, src/mechanism.rs save, src/plant.rs save):
+# life-cycle state u32 @0, time f64 @4, stopTime opt @12, tolerance opt @21, then the model:
+# its mechanism first (m c E I L h r l theta0 as f64 @30.., n_series n_parallel
+# stiffness_model as i32 @102..), then the plant's x0 v0 sigma_ult F x v tolerance (f64 @114..),
+# overstressed, beyond_stroke (bool @170, @171), integrator step (opt f64 @172).
+FORGED_COMMON = [
+    ("life-cycle state fatal", 0, u32(6)),
+    ("life-cycle state unknown", 0, u32(99)),
+    ("time NaN", 4, f64(np.nan)),
+    ("time inf", 4, f64(np.inf)),
+    ("stop-time flag 2", 12, b"\x02"),
+    ("m = -1", 30, f64(-1.0)),
+    ("m = NaN", 30, f64(np.nan)),
+    ("E = 0", 46, f64(0.0)),
+    ("r = l", 78, f64(1.6e-4)),
+    ("n_series = 0", 102, i32(0)),
+    ("stiffness_model = 9", 110, i32(9)),
+]
+FORGED_PLANT = [
+    ("x beyond the range", 146, f64(1e-3)),
+    ("v NaN", 154, f64(np.nan)),
+    ("sigma_ult = 0", 130, f64(0.0)),
+    ("tolerance 2", 162, f64(2.0)),
+    ("overstressed flag 7", 170, b"\x07"),
+    ("integrator step -1", 173, f64(-1.0)),
+]
+
+
+def stepping_instance(lib: Library, make, name: str = "victim") -> Instance:
+    inst = make(lib, name)
+    inst.initialize()
+    drive(inst, 20)
+    return inst
+
+
+@pytest.fixture(params=["plant", "controller"])
+def pair(request, plant_lib, controller_lib):
+    """(library under test, the other library)."""
+    return (plant_lib, controller_lib) if request.param == "plant" else (controller_lib, plant_lib)
+
+
+def test_truncated_and_corrupted_bytes_are_refused_and_change_nothing(pair, make):
+    lib, _ = pair
+    inst = stepping_instance(lib, make)
+    good = inst.snapshot_bytes()
+    existing = inst.get_state()  # an FMU state that refused bytes must not change either
+    n_calls = 0
+    n = inst.mark()
+    for length in range(len(good)):
+        status, s = inst.deserialize(good[:length], into=existing if length % 7 == 0 else None)
+        assert status == fmi2Error, f"a state truncated to {length} bytes was accepted"
+        assert length % 7 == 0 or not s.value
+        n_calls += 1
+    for i in range(len(good)):
+        for bit in range(8):
+            bad = bytearray(good)
+            bad[i] ^= 1 << bit
+            status, s = inst.deserialize(bytes(bad), into=existing if bit == 0 else None)
+            assert status == fmi2Error, f"byte {i} bit {bit} flipped was accepted"
+            n_calls += 1
+    for extra in (b"\0", b"\0" * 8, good):
+        status, _ = inst.deserialize(good + extra)
+        assert status == fmi2Error
+        n_calls += 1
+    errors = inst.lines(n, fmi2Error)
+    assert len(errors) == n_calls, "every refusal has its log line"
+    assert all(l.message.startswith("fmi2DeSerializeFMUstate: ") for l in errors)
+    assert any("truncated" in l.message or "too short" in l.message for l in errors)
+    assert any("checksum" in l.message for l in errors)
+    # nothing changed: the reused state, the instance, and its future
+    assert inst.serialize(existing) == good
+    assert inst.state() == "stepComplete"
+    assert inst.snapshot_bytes() == good
+    twin = stepping_instance(lib, make, "twin")
+    drive(inst, 10, k0=20)
+    drive(twin, 10, k0=20)
+    assert inst.snapshot_bytes() == twin.snapshot_bytes()
+    np.testing.assert_array_equal(inst.outputs(), twin.outputs())
+
+
+def test_foreign_random_and_empty_bytes_are_refused(pair, make):
+    lib, other = pair
+    inst = stepping_instance(lib, make)
+    good = inst.snapshot_bytes()
+    stranger = stepping_instance(other, make, "stranger")
+    foreign = stranger.snapshot_bytes()
+    n = inst.mark()
+    status, _ = inst.deserialize(foreign)
+    message = refused(inst, status, n, "fmi2DeSerializeFMUstate", "GUID")
+    assert other.md.guid in message
+    rng = np.random.default_rng(20240611)
+    blobs = [b"", b"\0", bytes(len(good)), b"CFMUSTv\0" + bytes(40)]
+    blobs += [rng.bytes(int(size)) for size in (1, 17, 64, len(good), len(good) + 1, 4096)]
+    for blob in blobs:
+        n = inst.mark()
+        status, s = inst.deserialize(blob)
+        refused(inst, status, n, "fmi2DeSerializeFMUstate")
+        assert not s.value
+    # another FMU's state object handed to fmi2SetFMUstate / Serialize...
+    s_other = stranger.get_state()
+    for function, args in (
+        ("fmi2SetFMUstate", (s_other,)),
+        ("fmi2SerializedFMUstateSize", (s_other, ctypes.byref(ctypes.c_size_t()))),
+        ("fmi2SetFMUstate", (None,)),
+    ):
+        n = inst.mark()
+        refused(inst, inst.call(function, *args), n, function)
+    n = inst.mark()
+    refused(inst, inst.free_state(s_other), n, "fmi2FreeFMUstate")  # not the plant's to free
+    assert s_other.value
+    assert stranger.free_state(s_other) == fmi2OK
+    assert inst.state() == "stepComplete"
+    assert inst.snapshot_bytes() == good
+    drive(inst, 3, k0=20)
+
+
+def test_bad_arguments_to_the_fmu_state_functions_are_refused(pair, make):
+    lib, _ = pair
+    inst = stepping_instance(lib, make)
+    good = inst.snapshot_bytes()
+    s = inst.get_state()
+    size = len(good)
+    buf = ctypes.create_string_buffer(size)
+    for function, args, fragment in (
+        ("fmi2SerializeFMUstate", (s, buf, size - 1), "size"),
+        ("fmi2SerializeFMUstate", (s, None, size), "NULL"),
+        ("fmi2SerializeFMUstate", (None, buf, size), "FMUstate"),
+        ("fmi2SerializedFMUstateSize", (s, None), "size"),
+        ("fmi2DeSerializeFMUstate", (ctypes.create_string_buffer(good, size), size, None), "NULL"),
+        ("fmi2DeSerializeFMUstate", (None, size, ctypes.byref(fmi2FMUstate())), "NULL"),
+        ("fmi2GetFMUstate", (None,), "NULL"),
+        ("fmi2FreeFMUstate", (None,), "NULL"),
+    ):
+        n = inst.mark()
+        refused(inst, inst.call(function, *args), n, function, fragment)
+    # a larger buffer than needed is fine
+    big = ctypes.create_string_buffer(size + 16)
+    assert inst.call("fmi2SerializeFMUstate", s, big, size + 16) == fmi2OK
+    assert big.raw[:size] == good
+    assert inst.free_state(s) == fmi2OK
+    assert inst.snapshot_bytes() == good
+
+
+@pytest.mark.parametrize(
+    "what, offset, raw",
+    [("plant: " + w, o, r) for w, o, r in FORGED_COMMON + FORGED_PLANT]
+    + [("controller: " + w, o, r) for w, o, r in FORGED_COMMON],
+    ids=lambda v: v if isinstance(v, str) else None,
+)
+def test_forged_bytes_with_a_correct_checksum_are_refused(
+    plant_lib, controller_lib, make, what, offset, raw
+):
+    lib = plant_lib if what.startswith("plant") else controller_lib
+    inst = stepping_instance(lib, make)
+    good = inst.snapshot_bytes()
+    frame = Frame(good)
+    # the layout assumption holds: rewriting a field with its own value gives the same bytes
+    assert frame.forge(offset, frame.payload[offset : offset + len(raw)]) == good
+    forged = frame.forge(offset, raw)
+    assert forged != good
+    n = inst.mark()
+    status, s = inst.deserialize(forged)
+    refused(inst, status, n, "fmi2DeSerializeFMUstate")
+    assert not s.value
+    assert inst.snapshot_bytes() == good
+    assert inst.state() == "stepComplete"
+
+
+# =============================================================================================
+# 4. Rollback after fmi2Discard
+# =============================================================================================
+
+
+def test_rollback_after_a_discard_continues_as_if_it_never_happened(plant_lib, make):
+    h = 1e-7
+    plant = make(plant_lib)
+    plant.initialize()
+    assert plant.categories("logStatusDiscard") == fmi2OK
+    drive(plant, 30, h=h)  # 50 uN held
+    saved = plant.get_state()
+    assert plant.set("F", BIG_FORCE) == fmi2OK
+    k = 30
+    while True:
+        status = plant.step(k * h, h)
+        if status == fmi2Discard:
+            break
+        assert status in (fmi2OK, fmi2Warning) and k < 200
+        k += 1
+    assert plant.state() == "stepFailed"
+    assert k * h < plant.last_successful_time() < (k + 1) * h
+    assert plant.lines(status=fmi2Discard)
+    failed = plant.get_state()  # a state can be taken in stepFailed too
+    failed_outputs = plant.outputs()
+    assert plant.step(plant.last_successful_time(), h) == fmi2Error
+    # back to the saved state: stepping continues from t = 30 h
+    assert plant.set_state(saved) == fmi2OK
+    assert plant.state() == "stepComplete"
+    drive(plant, 40, k0=30, h=h)
+    twin = make(plant_lib, "twin")
+    twin.initialize()
+    drive(twin, 70, h=h)
+    assert plant.snapshot_bytes() == twin.snapshot_bytes()
+    np.testing.assert_array_equal(plant.outputs(), twin.outputs())
+    # and the failed state, restored, is stepFailed again with the same outputs
+    assert plant.set_state(failed) == fmi2OK
+    assert plant.state() == "stepFailed"
+    np.testing.assert_array_equal(plant.outputs(), failed_outputs)
+    assert plant.set_state(saved) == fmi2OK
+    drive(plant, 2, k0=30, h=h)
+    for s in (saved, failed):
+        assert plant.free_state(s) == fmi2OK
+
+
+def test_a_refused_controller_step_changes_nothing(controller_lib, make):
+    """The controller's only failure: a measurement outside its model's range. fmi2DoStep
+    refuses it (fmi2Error) and changes nothing: the instance stays in stepComplete, bit for bit
+    as before, and continues once the master sends a sensible x. A saved state also brings it
+    back."""
+    inst = make(controller_lib)
+    inst.initialize()
+    drive(inst, 10)
+    saved = inst.get_state()
+    good = inst.snapshot_bytes()
+    assert inst.set("x", 1e-3) == fmi2OK
+    assert inst.step(10 * 2e-8, 2e-8) == fmi2Error
+    assert any("beyond the controller's stiffness model" in line.message for line in inst.lines())
+    assert inst.state() == "stepComplete"
+    assert inst.set_state(saved) == fmi2OK
+    assert inst.snapshot_bytes() == good
+    drive(inst, 5, k0=10)
+    assert inst.free_state(saved) == fmi2OK
+
+
+# =============================================================================================
+# 5. fmi2Reset
+# =============================================================================================
+
+CHANGED = {
+    "plant": {"c": 3e-7, "stiffness_model": 3, "x0": 1e-6, "v0": -0.5, "sigma_ult": 5e8,
+              "E": 1.5e11, "n_parallel": 6},
+    "controller": {"c": 3e-7, "stiffness_model": 3, "E": 1.5e11, "n_parallel": 6,
+                   "Kp": 2e11, "Kd": 9e5, "Ki": 1e10, "F_min": -5e-4, "F_max": 5e-4,
+                   "profile": "rise 5us to 60deg poly345; dwell 5us", "reference": 1,
+                   "sampled_data_compensation": False, "T_s": 1e-8},
+}
+N = 300
+
+
+@pytest.mark.parametrize(
+    "reset_from", ["initializationMode", "stepComplete", "terminated", "failed"]
+)
+def test_after_reset_the_next_run_is_bit_identical_to_fresh_instances(loop, reset_from):
+    fresh = loop("fresh")
+    fresh.initialize()
+    reference = fresh.run(0, N)
+
+    a = loop("reset")
+    changed = {"plant": CHANGED["plant"], "controller": CHANGED["controller"]}
+    if reset_from == "initializationMode":
+        for inst, params in ((a.p, changed["plant"]), (a.c, changed["controller"])):
+            assert inst.setup(1e-6, 1e-6, 1e-4) == fmi2OK
+            for name, value in params.items():
+                assert inst.set(name, value) == fmi2OK, name
+            assert inst.call("fmi2EnterInitializationMode") == fmi2OK
+    else:
+        a.initialize(changed, tolerance=1e-6, start=1e-6, stop=1e-4)
+        for k in range(100):
+            a.exchange()
+            t = 1e-6 + k * H
+            for inst in (a.p, a.c):
+                assert inst.step(t, H) in (fmi2OK, fmi2Warning)
+        if reset_from == "terminated":
+            assert a.p.call("fmi2Terminate") == fmi2OK and a.c.call("fmi2Terminate") == fmi2OK
+        if reset_from == "failed":  # the plant beyond its range, the controller refusing x
+            t = 1e-6 + 100 * H
+            assert a.p.set("F", BIG_FORCE) == fmi2OK
+            while a.p.step(t, 1e-7) != fmi2Discard:
+                t += 1e-7
+                assert t < 1e-4
+            assert a.c.set("x", 1e-3) == fmi2OK
+            assert a.c.step(1e-6 + 100 * H, H) == fmi2Error
+            assert (a.p.state(), a.c.state()) == ("stepFailed", "stepComplete")
+    for inst in (a.p, a.c):
+        assert inst.call("fmi2Reset") == fmi2OK
+        assert inst.state() == "instantiated"
+    # every parameter is back at its start value
+    for inst in (a.p, a.c):
+        assert inst.setup() == fmi2OK and inst.call("fmi2EnterInitializationMode") == fmi2OK
+        for name in inst.lib.names("parameter"):
+            assert inst.value(name) == inst.lib.start(name), (inst.name, name)
+        assert inst.call("fmi2Reset") == fmi2OK
+    a.initialize()
+    assert_bit_identical(reference, a.run(0, N), a.columns)
+    # and the reset instances' states equal the fresh ones' byte for byte
+    assert a.p.snapshot_bytes() == fresh.p.snapshot_bytes()
+    assert a.c.snapshot_bytes() == fresh.c.snapshot_bytes()
