@@ -5,9 +5,9 @@
 //! nothing at run time; the equivalent run-time cost (the exact inversions at its nodes) is
 //! printed for reference.
 
-use compliant_fmu::physics::SpringForce;
 use compliant_fmu::physics::elastica;
 use compliant_fmu::physics::suspension::{StiffnessModel, Suspension};
+use compliant_fmu::physics::{SpringForce, SpringJet};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -28,6 +28,32 @@ fn time_per_call(inputs: &[f64], reps: usize, runs: usize, f: impl Fn(f64) -> f6
         .collect();
     samples.sort_by(f64::total_cmp);
     samples[runs / 2]
+}
+
+/// Like [`time_per_call`], but each input depends on the previous result (`x + 0 · r`, which
+/// the compiler cannot fold), so calls cannot overlap: the latency an integrator sees when
+/// every step needs the previous one.
+fn time_chained(inputs: &[f64], reps: usize, runs: usize, f: impl Fn(f64) -> f64) -> f64 {
+    let mut samples: Vec<f64> = (0..runs)
+        .map(|_| {
+            let start = Instant::now();
+            let mut last = 0.0;
+            for _ in 0..reps {
+                for &x in inputs {
+                    last = f(black_box(x) + 0.0 * last);
+                }
+            }
+            black_box(last);
+            start.elapsed().as_secs_f64() * 1e9 / (reps * inputs.len()) as f64
+        })
+        .collect();
+    samples.sort_by(f64::total_cmp);
+    samples[runs / 2]
+}
+
+/// Sum of a jet (one number that depends on all five entries).
+fn jet_sum(j: [f64; 5]) -> f64 {
+    j.iter().sum()
 }
 
 /// `n` pseudo-random points in [0, top] (fixed LCG, so runs are comparable).
@@ -86,6 +112,9 @@ fn main() {
         elastica::p_and_slope(u).map_or(0.0, |(p, d)| p + d)
     });
     let fast_w = time_per_call(&us, reps_fast, runs, |u| elastica::w_of_u(u).unwrap_or(0.0));
+    let fast_jet = time_per_call(&us, reps_fast, runs, |u| {
+        elastica::p_jet(u).map_or(0.0, jet_sum)
+    });
     let direct_inv = time_per_call(&us, 5, runs, |u| {
         elastica::solve_deflection(u).map_or(0.0, |e| e.p)
     });
@@ -96,6 +125,10 @@ fn main() {
     println!("fast p(u)                    {fast_p:7.2} ns/call");
     println!("fast p(u), dp/du             {fast_ps:7.2} ns/call");
     println!("fast w(u)                    {fast_w:7.2} ns/call");
+    println!(
+        "fast p(u) and 4 derivatives  {fast_jet:7.2} ns/call  = {:.2} x fast p(u)",
+        fast_jet / fast_p
+    );
     println!(
         "direct p(u) (root finding)   {direct_inv:7.1} ns/call  = {:.0} x fast p(u)",
         direct_inv / fast_p
@@ -126,9 +159,22 @@ fn main() {
             s.spring_force_and_slope(x).map_or(0.0, |(f, d)| f + d)
         });
         let st = time_per_call(&xs, reps_fast, runs, |x| s.stress(x).unwrap_or(0.0));
+        let jet = time_per_call(&xs, reps_fast, runs, |x| {
+            s.spring_jet(x).map_or(0.0, jet_sum)
+        });
+        let f_chain = time_chained(&xs, reps_fast, runs, |x| s.spring_force(x).unwrap_or(0.0));
+        let jet_chain = time_chained(&xs, reps_fast, runs, |x| {
+            s.spring_jet(x).map_or(0.0, jet_sum)
+        });
+        let name = format!("{model:?}");
         println!(
-            "Suspension {:<12} spring_force {f:6.2} ns, spring_force_and_slope {fs:6.2} ns, stress {st:6.2} ns",
-            format!("{model:?}")
+            "Suspension {name:<12} spring_force {f:6.2} ns, spring_force_and_slope {fs:6.2} ns, stress {st:6.2} ns"
+        );
+        println!(
+            "Suspension {name:<12} spring_jet   {jet:6.2} ns/call = {:.2} x spring_force; \
+             chained (latency): spring_jet {jet_chain:6.2} ns = {:.2} x spring_force {f_chain:6.2} ns",
+            jet / f,
+            jet_chain / f_chain
         );
     }
 }

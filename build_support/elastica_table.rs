@@ -10,11 +10,22 @@
 //! scale on which g varies there (∝ 1 − u), and the evaluator finds its sub-interval from the
 //! bits of v with no division or logarithm.
 //!
-//! Alongside g come the Chebyshev series of its derivatives dg/dt, d²g/dt², d³g/dt³ and
-//! d⁴g/dt⁴ (t ∈ [−1, 1] the local variable of each sub-interval), obtained from g's
-//! coefficients by the standard derivative recurrence, one order at a time: they are the exact
-//! derivatives of the tabulated polynomial, so the evaluator's p(u) and its derivatives are one
-//! consistent function on each sub-interval (what a Taylor-series integrator needs).
+//! Alongside g come the Chebyshev series of its t-derivatives (t ∈ [−1, 1] the local variable
+//! of each sub-interval), all obtained by the standard derivative recurrence on Chebyshev
+//! coefficients:
+//! * dg/dt from g's own series, so the evaluator's slope is the exact derivative of its p(u);
+//! * d²g/dt², d³g/dt³, d⁴g/dt⁴ for the Taylor-series jet. Differentiating the 10-term
+//!   interpolant four times would amplify its truncation error and the rounding noise of the
+//!   samples (≈ 1e-15) by up to n⁸/105 at the ends of the sub-interval (≈ 1e-5 relative in
+//!   d⁴p/du⁴). Instead g is fitted (least squares, i.e. the truncated discrete Chebyshev
+//!   transform) on a window [`DERIV_WIDEN`] times wider than the sub-interval, differentiated
+//!   there by the recurrence, and each derivative re-expanded (interpolated) on the
+//!   sub-interval itself: the sub-interval then lies in the interior of the fitted window, where
+//!   derivatives of Chebyshev series amplify errors far less (≈ 1e-8 relative in d⁴p/du⁴).
+//!
+//! For the jet evaluator the five series g, dg/dt, …, d⁴g/dt⁴ are also written interleaved
+//! (`JET_CHEB`, coefficient k of every series side by side), so that one Clenshaw recurrence
+//! sums them in lockstep, two lanes per SSE2 instruction.
 //! The values at the Chebyshev nodes come from the same exact solver as the library
 //! (`src/physics/elastica/exact.rs`, compiled here a second time), so the solver is written once.
 //!
@@ -37,6 +48,17 @@ const OCTAVES: usize = 5;
 const PER_OCTAVE: usize = 4;
 /// Number of Chebyshev coefficients per sub-interval (degree + 1).
 const TERMS: usize = 10;
+/// Width of the window the higher derivatives are fitted on, in sub-interval widths (centred).
+const DERIV_WIDEN: f64 = 1.5;
+/// Chebyshev nodes on that window (exact samples of g).
+const DERIV_NODES: usize = 64;
+/// Terms kept of the least-squares series of g on the window.
+const DERIV_TERMS: usize = 16;
+/// Terms of the re-expanded series of d²g/dt², d³g/dt³, d⁴g/dt⁴ on the sub-interval.
+const DERIV_LEN: [usize; 3] = [10, 9, 8];
+/// Lanes of the jet table: g and its four derivatives, padded to an even count (pairs of lanes
+/// fill one SSE2 register).
+const JET_LANES: usize = 6;
 
 /// Chebyshev coefficients `a` (full-weight a₀: f(t) = Σ a_k T_k(t)) of samples `f` at the
 /// first-kind nodes `t_j = cos(π (j + ½) / n)`.
@@ -73,6 +95,76 @@ fn cheb_derivative(a: &[f64]) -> Vec<f64> {
     d
 }
 
+/// Sum of the Chebyshev series `c` (full-weight c₀) at `t` (Clenshaw).
+fn cheb_sum(c: &[f64], t: f64) -> f64 {
+    let t2 = t + t;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &ck in c.iter().skip(1).rev() {
+        let b0 = ck + t2 * b1 - b2;
+        b2 = b1;
+        b1 = b0;
+    }
+    c.first().map_or(0.0, |&c0| c0 + t * b1 - b2)
+}
+
+/// First-kind Chebyshev node j of n on [−1, 1].
+fn cheb_node(j: usize, n: usize) -> f64 {
+    (std::f64::consts::PI * (j as f64 + 0.5) / n as f64).cos()
+}
+
+/// u at the local variable `t` of sub-interval `k` of octave `o` (t ∈ [−1, 1] spans the
+/// sub-interval; the affine map is used beyond it too): v = 1 − u = (1 + frac) 2^-(o+1) with
+/// frac = (k + (t + 1)/2) / PER_OCTAVE the fraction of the octave.
+fn node_u(o: usize, k: usize, t: f64) -> f64 {
+    let frac = (k as f64 + 0.5 * (t + 1.0)) / PER_OCTAVE as f64;
+    1.0 - (1.0 + frac) * 0.5f64.powi(o as i32 + 1)
+}
+
+/// Exact shape at deflection 0 ≤ u ≤ 0.99.
+fn exact_at(u: f64) -> io::Result<exact::Elastica> {
+    exact::from_deflection(u)
+        .ok_or_else(|| io::Error::other(format!("exact elastica failed at u = {u}")))
+}
+
+/// g(u) = p (1 − u)² / u of the exact elastica for any u in (−1, 0.99]: p is odd, so g is
+/// analytic through u = 0, where it is 3.
+fn g_exact(u: f64) -> io::Result<f64> {
+    if u == 0.0 {
+        return Ok(3.0);
+    }
+    let p = exact_at(u.abs())?.p.copysign(u);
+    Ok(p * (1.0 - u) * (1.0 - u) / u)
+}
+
+/// Chebyshev series (in the sub-interval's t) of d²g/dt², d³g/dt³ and d⁴g/dt⁴ on sub-interval
+/// `k` of octave `o`: least-squares series of g in s = t / DERIV_WIDEN on the widened window,
+/// differentiated by the recurrence, each derivative interpolated at DERIV_LEN nodes of t.
+fn high_derivative_series(o: usize, k: usize) -> io::Result<[Vec<f64>; 3]> {
+    let mut g = Vec::with_capacity(DERIV_NODES);
+    for j in 0..DERIV_NODES {
+        g.push(g_exact(node_u(
+            o,
+            k,
+            DERIV_WIDEN * cheb_node(j, DERIV_NODES),
+        ))?);
+    }
+    let mut d = cheb_coefficients(&g);
+    d.truncate(DERIV_TERMS);
+    d = cheb_derivative(&d); // dg/ds
+    let mut out: [Vec<f64>; 3] = Default::default();
+    for (m, series) in out.iter_mut().enumerate() {
+        d = cheb_derivative(&d); // d^(m+2) g / ds^(m+2)
+        let order = m as i32 + 2;
+        let len = DERIV_LEN[m];
+        // d/dt = (1 / DERIV_WIDEN) d/ds
+        let values: Vec<f64> = (0..len)
+            .map(|j| cheb_sum(&d, cheb_node(j, len) / DERIV_WIDEN) / DERIV_WIDEN.powi(order))
+            .collect();
+        *series = cheb_coefficients(&values);
+    }
+    Ok(out)
+}
+
 /// Appends `const NAME: [[f64; cols]; rows] = [...];` to `out`.
 fn write_array(out: &mut String, doc: &str, name: &str, rows: &[Vec<f64>]) -> io::Result<()> {
     let cols = rows.first().map_or(0, Vec::len);
@@ -99,38 +191,67 @@ fn write_array(out: &mut String, doc: &str, name: &str, rows: &[Vec<f64>]) -> io
     Ok(())
 }
 
+/// Appends `const NAME: [[[f64; lanes]; terms]; rows] = [...];` to `out`.
+fn write_lanes(out: &mut String, doc: &str, name: &str, rows: &[Vec<Vec<f64>>]) -> io::Result<()> {
+    let terms = rows.first().map_or(0, Vec::len);
+    let lanes = rows.first().and_then(|r| r.first()).map_or(0, Vec::len);
+    let fmt_err = |_| io::Error::other("formatting failed");
+    writeln!(out, "/// {doc}").map_err(fmt_err)?;
+    writeln!(
+        out,
+        "const {name}: [[[f64; {lanes}]; {terms}]; {}] = [",
+        rows.len()
+    )
+    .map_err(fmt_err)?;
+    for row in rows {
+        out.push_str("    [\n");
+        for c in row {
+            if c.len() != lanes || c.iter().any(|v| !v.is_finite()) {
+                return Err(io::Error::other(format!("bad coefficient in {name}")));
+            }
+            let text: Vec<String> = c.iter().map(|v| format!("{v:?}")).collect();
+            writeln!(out, "        [{}],", text.join(", ")).map_err(fmt_err)?;
+        }
+        out.push_str("    ],\n");
+    }
+    out.push_str("];\n");
+    Ok(())
+}
+
 /// Builds the table source text.
 pub fn table_source() -> io::Result<String> {
     if (0.5f64).powi(OCTAVES as i32) >= 1.0 - U_MAX {
         return Err(io::Error::other("too few octaves for U_MAX"));
     }
+    // the widened window of the last octave must stay within the direct solver's range
+    let top = node_u(OCTAVES - 1, 0, -DERIV_WIDEN);
+    let lengths_fit = DERIV_LEN.iter().all(|&n| n <= TERMS);
+    if !(TERMS >= 2 && DERIV_TERMS >= 5 && DERIV_NODES >= DERIV_TERMS && lengths_fit && top < 0.99)
+    {
+        return Err(io::Error::other("bad table parameters"));
+    }
     let intervals = OCTAVES * PER_OCTAVE;
     let mut g_rows = Vec::with_capacity(intervals);
-    // dg/dt, d²g/dt², d³g/dt³, d⁴g/dt⁴ per sub-interval
-    let mut dg_rows: [Vec<Vec<f64>>; 4] = std::array::from_fn(|_| Vec::with_capacity(intervals));
+    let mut dg_rows = Vec::with_capacity(intervals);
+    let mut high_rows: [Vec<Vec<f64>>; 3] = Default::default();
     let mut h_rows = Vec::with_capacity(intervals);
     for i in 0..intervals {
         let (o, k) = (i / PER_OCTAVE, i % PER_OCTAVE);
         let mut g = Vec::with_capacity(TERMS);
         let mut hw = Vec::with_capacity(TERMS);
         for j in 0..TERMS {
-            let t = (std::f64::consts::PI * (j as f64 + 0.5) / TERMS as f64).cos();
-            // local t ∈ [−1, 1] ↔ fraction of the octave, v = (1 + frac) 2^-(o+1)
-            let frac = (k as f64 + 0.5 * (t + 1.0)) / PER_OCTAVE as f64;
-            let u = 1.0 - (1.0 + frac) * 0.5f64.powi(o as i32 + 1);
-            let e = exact::from_deflection(u)
-                .ok_or_else(|| io::Error::other(format!("exact elastica failed at u = {u}")))?;
+            let u = node_u(o, k, cheb_node(j, TERMS));
+            let e = exact_at(u)?;
             g.push(e.p * (1.0 - u) * (1.0 - u) / u);
             hw.push(e.w / (u * u));
         }
         let gc = cheb_coefficients(&g);
-        let mut d = gc.clone();
-        for rows in dg_rows.iter_mut() {
-            d = cheb_derivative(&d);
-            rows.push(d.clone());
-        }
+        dg_rows.push(cheb_derivative(&gc));
         g_rows.push(gc);
         h_rows.push(cheb_coefficients(&hw));
+        for (rows, series) in high_rows.iter_mut().zip(high_derivative_series(o, k)?) {
+            rows.push(series);
+        }
     }
     let mut out = String::new();
     out.push_str("// Generated by build_support/elastica_table.rs: do not edit.\n");
@@ -146,16 +267,46 @@ pub fn table_source() -> io::Result<String> {
         "G_CHEB",
         &g_rows,
     )?;
-    let names = ["DG_CHEB", "D2G_CHEB", "D3G_CHEB", "D4G_CHEB"];
-    let docs = [
-        "Chebyshev coefficients of dg/dt (t the local variable in [−1, 1]).",
-        "Chebyshev coefficients of d²g/dt² (derivative recurrence on DG_CHEB).",
-        "Chebyshev coefficients of d³g/dt³ (derivative recurrence on D2G_CHEB).",
-        "Chebyshev coefficients of d⁴g/dt⁴ (derivative recurrence on D3G_CHEB).",
+    write_array(
+        &mut out,
+        "Chebyshev coefficients of dg/dt (t the local variable in [−1, 1]), from G_CHEB.",
+        "DG_CHEB",
+        &dg_rows,
+    )?;
+    // the jet table: coefficient k of g, dg/dt, d²g/dt², d³g/dt³, d⁴g/dt⁴ side by side (zero
+    // above a series' length, which leaves its Clenshaw sum bit for bit unchanged), so that the
+    // evaluator sums the five series in lockstep
+    let lanes = [
+        &g_rows,
+        &dg_rows,
+        &high_rows[0],
+        &high_rows[1],
+        &high_rows[2],
     ];
-    for ((rows, name), doc) in dg_rows.iter().zip(names).zip(docs) {
-        write_array(&mut out, doc, name, rows)?;
-    }
+    let jet_rows: Vec<Vec<Vec<f64>>> = (0..intervals)
+        .map(|i| {
+            (0..TERMS)
+                .map(|k| {
+                    let mut c: Vec<f64> = lanes
+                        .iter()
+                        .map(|rows| rows[i].get(k).copied().unwrap_or(0.0))
+                        .collect();
+                    c.resize(JET_LANES, 0.0);
+                    c
+                })
+                .collect()
+        })
+        .collect();
+    write_lanes(
+        &mut out,
+        &format!(
+            "Chebyshev coefficients per sub-interval and order k of, side by side, g, dg/dt (as \
+             G_CHEB, DG_CHEB), d²g/dt², d³g/dt³, d⁴g/dt⁴ (from the {DERIV_TERMS}-term \
+             least-squares series of g on a window {DERIV_WIDEN} sub-intervals wide) and 0."
+        ),
+        "JET_CHEB",
+        &jet_rows,
+    )?;
     write_array(
         &mut out,
         "Chebyshev coefficients of h(u) = w / u² per sub-interval.",

@@ -1,14 +1,16 @@
 //! The plant: the shuttle on the folded-beam suspension, m ẍ + c ẋ + k_NF(x) = F (the paper's
-//! Eq. 18), integrated with the force held over each communication step, and the slider–crank
+//! Eq. 18), integrated with the force held over each communication step (by the Taylor-series
+//! method of [`crate::ode::taylor`]: one evaluation of k_NF and its derivatives per step), and the slider–crank
 //! that turns the shuttle's travel x into the crank angle θ.
 
 use crate::fmi2::bytes::{Reader, Writer};
 use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, Variable, variables};
 use crate::mechanism::MechanismParameters;
-use crate::ode::{DormandPrince, StopReason, Tolerance, Work};
+use crate::ode::taylor::Oscillator;
+use crate::ode::{StopReason, TaylorOscillator, Tolerance, Work};
 use crate::physics::slider_crank::SliderCrank;
 use crate::physics::suspension::Suspension;
-use crate::physics::{PhysicsError, SpringForce};
+use crate::physics::{PhysicsError, SpringForce, SpringJet};
 use nalgebra::Vector2;
 
 /// The interface generated from `modelDescription/CompliantMechanism.xml`.
@@ -87,7 +89,7 @@ struct Outputs {
 #[derive(Debug, Clone, Copy)]
 struct Running {
     mechanism: Mechanism,
-    integrator: DormandPrince<2>,
+    integrator: TaylorOscillator,
     /// |x| [m] beyond which σ exceeds sigma_ult.
     x_sigma: f64,
 }
@@ -113,9 +115,6 @@ pub struct Plant {
     /// Whether the stress is beyond sigma_ult / x beyond the stroke (one warning per excursion).
     overstressed: bool,
     beyond_stroke: bool,
-    /// The last spring force evaluated, (x [m], k_NF(x) [N]): a step starts where the last one
-    /// ended, so its first stage needs no new evaluation.
-    spring_memo: (f64, f64),
     /// Work done by the integrator since instantiation.
     pub work: Work,
 }
@@ -129,7 +128,7 @@ impl Plant {
     /// Integrator tolerances: relative, with an absolute floor far below any motion of
     /// interest (a cantilever deflection u = 1e-5, and the velocity of that motion at ω_n), so
     /// small vibrations get the requested accuracy too.
-    fn integrator(tolerance: f64, mech: &Mechanism) -> DormandPrince<2> {
+    fn integrator(tolerance: f64, mech: &Mechanism) -> TaylorOscillator {
         let omega = (mech.suspension.linear_stiffness() / mech.m).sqrt();
         let x_scale = 1e-5 * mech.suspension.n_series as f64 * mech.suspension.l;
         let v_scale = omega * x_scale;
@@ -137,7 +136,7 @@ impl Plant {
             relative: tolerance,
             absolute: Vector2::new(tolerance * x_scale, tolerance * v_scale),
         };
-        DormandPrince::new(tolerance, 0.02 * std::f64::consts::TAU / omega)
+        TaylorOscillator::new(tolerance, 0.02 * std::f64::consts::TAU / omega)
     }
 
     /// Fixes the mechanism from the parameters (initialization ends, or a state is loaded).
@@ -163,8 +162,12 @@ impl Plant {
         Ok(outputs)
     }
 
-    /// Watches the excursions that deserve a warning, once each.
-    fn watch(&mut self, run: &Running, t: f64, warnings: &mut Vec<String>) {
+    /// Watches the excursions that deserve a warning, once each (the stress beyond sigma_ult,
+    /// x beyond the crank's stroke).
+    fn watch(&mut self, t: f64, warnings: &mut Vec<String>) {
+        let Some(run) = self.running.as_ref() else {
+            return;
+        };
         let x = self.y[0];
         let over = x.abs() >= run.x_sigma;
         if over && !self.overstressed {
@@ -212,7 +215,6 @@ impl Model for Plant {
             outputs: None,
             overstressed: false,
             beyond_stroke: false,
-            spring_memo: (f64::NAN, f64::NAN),
             work: Work::default(),
         }
     }
@@ -353,35 +355,29 @@ impl Model for Plant {
     }
 
     fn do_step(&mut self, t: f64, h: f64, warnings: &mut Vec<String>) -> Result<(), StepError> {
-        let Some(mut run) = self.running else {
+        let Some(run) = self.running.as_mut() else {
             return Err(StepError::Error("the model is not initialized".into()));
         };
-        let (f, mech) = (self.f, run.mechanism);
-        let memo = &mut self.spring_memo;
-        let rate = |_t: f64, y: &Vector2<f64>| -> Result<Vector2<f64>, PhysicsError> {
-            let spring = if y[0] == memo.0 {
-                memo.1
-            } else {
-                let s = mech.suspension.spring_force(y[0])?;
-                *memo = (y[0], s);
-                s
-            };
-            Ok(Vector2::new(y[1], (f - mech.c * y[1] - spring) / mech.m))
+        let mech = &run.mechanism;
+        let oscillator = Oscillator {
+            m: mech.m,
+            c: mech.c,
+            f: self.f,
         };
+        let jet = |x: f64| mech.suspension.spring_jet(x);
         let result = run
             .integrator
-            .integrate(rate, t, self.y, t + h, &mut self.work);
-        self.running = Some(run);
+            .integrate(jet, &oscillator, t, self.y, t + h, &mut self.work);
         self.outputs = None;
         match result {
             Ok(y) => {
                 self.y = y;
-                self.watch(&run, t + h, warnings);
+                self.watch(t + h, warnings);
                 Ok(())
             }
             Err(stopped) => {
                 self.y = stopped.y;
-                self.watch(&run, stopped.t, warnings);
+                self.watch(stopped.t, warnings);
                 let message = match stopped.reason {
                     StopReason::Refused(e) => e.to_string(),
                     StopReason::TooManySteps(n) => {

@@ -8,14 +8,17 @@
 //! UTF-8), NULL pointers and nvr = 0, FMU states got, set, freed, serialized and deserialized
 //! from exact, truncated, bit-flipped, re-checksummed and foreign bytes, reset, terminate and
 //! free at random points, several instances of both FMUs alive at once. The generator is a
-//! seeded xorshift, so a run is reproducible:
+//! seeded xorshift; a run is 3 rounds (seeds S, S+1, S+2) of 10^5 calls per FMU each, and every
+//! round depends on its seed only, so each is reproducible alone:
 //!
 //! ```text
-//! ABI_FUZZ_SEED=<u64> ABI_FUZZ_CALLS=<per FMU> ABI_FUZZ_TRACE=1 cargo test --release --test abi_fuzz -- --nocapture
+//! ABI_FUZZ_SEED=<u64> ABI_FUZZ_ROUNDS=1 ABI_FUZZ_CALLS=<per FMU> ABI_FUZZ_TRACE=1 ABI_FUZZ_LOG=1 \
+//!     cargo test --release --test abi_fuzz random -- --nocapture
 //! ```
 //!
-//! (`ABI_FUZZ_TRACE=1` prints every call before it is made, for a crash; `FMU_LIB_DIR` points at
-//! another folder with the two libraries.)
+//! (`ABI_FUZZ_TRACE=1` prints every call before it is made, for a crash; `ABI_FUZZ_LOG=1` prints
+//! what the FMUs log; `FMU_LIB_DIR` points at another folder with the two libraries.) A call that
+//! does not return within 30 s aborts the run with its seed and number.
 //!
 //! Checked, besides "no crash, no hang": every status is one of fmi2OK..fmi2Fatal and never
 //! fmi2Fatal (a caught panic); a call the instance's life-cycle state does not allow, an unknown
@@ -616,7 +619,9 @@ fn profile_text(rng: &mut Rng) -> Vec<u8> {
             let mut text = String::new();
             for k in 0..n {
                 if k > 0 {
-                    text.push_str(*rng.pick(&["; ", "\n", ";", " ;\n# note\n", ";;"]));
+                    const SEPARATORS: [&str; 5] = ["; ", "\n", ";", " ;\n# note\n", ";;"];
+                    let separator: &&str = rng.pick(&SEPARATORS);
+                    text.push_str(separator);
                 }
                 text.push_str(&statement(rng));
             }
@@ -698,11 +703,19 @@ fn rechecksum_mutation(rng: &mut Rng, bytes: &[u8]) -> Vec<u8> {
 static PROGRESS: AtomicU64 = AtomicU64::new(0);
 static CURRENT: AtomicU64 = AtomicU64::new(0);
 static DONE: AtomicBool = AtomicBool::new(false);
+static SEED: AtomicU64 = AtomicU64::new(0);
 
 const MAX_INSTANCES: usize = 5;
 const MAX_SNAPSHOTS: usize = 24;
 const MAX_BLOBS: usize = 24;
 const MAX_HUGE_STEPS: u32 = 6;
+
+/// A broken property, as first seen.
+struct Violation {
+    kind: String,
+    text: String,
+    repeats: u64,
+}
 
 struct Fuzzer {
     rng: Rng,
@@ -711,7 +724,7 @@ struct Fuzzer {
     functions: Box<fmi2CallbackFunctions>,
     trace: VecDeque<String>,
     trace_all: bool,
-    violations: Vec<String>,
+    violations: Vec<Violation>,
     total_calls: u64,
     /// The instance the current call is made on, for the trace.
     current: Option<usize>,
@@ -754,7 +767,7 @@ impl Fuzzer {
         }
         if side.slowest.len() < 3 || elapsed > side.slowest[2].0 {
             side.slowest.push((elapsed, line.clone()));
-            side.slowest.sort_by(|a, b| b.0.cmp(&a.0));
+            side.slowest.sort_by_key(|s| std::cmp::Reverse(s.0));
             side.slowest.truncate(3);
         }
         if self.trace.len() == 40 {
@@ -767,12 +780,20 @@ impl Fuzzer {
             ));
         } else if status == FATAL {
             self.violation("fmi2Fatal: the FMU caught a panic".into());
+        } else if status == DISCARD && f != F::DoStep {
+            self.violation(format!("{} returned fmi2Discard", f.name()));
         }
     }
 
+    /// Records a broken property: the first of each kind with the calls before it, the others
+    /// counted (kinds differ in their text, numbers aside).
     fn violation(&mut self, message: String) {
-        let n = self.violations.len();
-        if n >= 40 {
+        let kind: String = message
+            .chars()
+            .map(|c| if c.is_ascii_digit() { '#' } else { c })
+            .collect();
+        if let Some(v) = self.violations.iter_mut().find(|v| v.kind == kind) {
+            v.repeats += 1;
             return;
         }
         let mut text = format!(
@@ -780,14 +801,18 @@ impl Fuzzer {
             self.seed,
             self.total_calls.saturating_sub(1)
         );
-        if n < 6 {
+        if self.violations.len() < 12 {
             text.push_str("\n    last calls:");
             for line in self.trace.iter().rev().take(12).rev() {
                 text.push_str("\n      ");
                 text.push_str(line);
             }
         }
-        self.violations.push(text);
+        self.violations.push(Violation {
+            kind,
+            text,
+            repeats: 0,
+        });
     }
 
     /// Checks a status against what the arguments and the state imply.
@@ -2208,7 +2233,7 @@ impl Fuzzer {
             match f {
                 F::FreeInstance => {
                     lib.fmi2FreeInstance(c);
-                    ERROR
+                    OK // returns nothing: that it returns is the test
                 }
                 F::SetDebugLogging => lib.fmi2SetDebugLogging(c, 1, 0, null()),
                 F::SetupExperiment => lib.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
@@ -2264,7 +2289,7 @@ impl Fuzzer {
             }
         };
         self.after(k, f, status, t0.elapsed(), "instance NULL".into());
-        if status != ERROR {
+        if status != ERROR && f != F::FreeInstance {
             self.violation(format!(
                 "{} with a NULL instance returned {}",
                 f.name(),
@@ -2302,6 +2327,20 @@ impl Fuzzer {
         }
     }
 
+    /// Starts a round that depends on nothing but its seed (every instance and state of the
+    /// previous round is freed by then).
+    fn start_round(&mut self, seed: u64) {
+        self.seed = seed;
+        self.rng = Rng::new(seed);
+        self.total_calls = 0;
+        self.trace.clear();
+        for side in &mut self.sides {
+            side.blobs.clear();
+            side.huge_steps = 0;
+        }
+        SEED.store(seed, Ordering::Relaxed);
+    }
+
     /// Frees everything that is left, through the FMUs themselves.
     fn finish(&mut self) {
         for k in 0..2 {
@@ -2325,11 +2364,10 @@ impl Fuzzer {
         }
     }
 
-    fn report(&self, elapsed: Duration) -> String {
+    fn report(&self, seed: u64, rounds: u64, elapsed: Duration) -> String {
         let mut out = format!(
-            "abi_fuzz: seed {}, {} calls in {:.1} s\n",
-            self.seed,
-            self.total_calls,
+            "abi_fuzz: {rounds} round(s) from seed {seed}, {} calls in {:.1} s\n",
+            self.sides.iter().map(|s| s.calls).sum::<u64>(),
             elapsed.as_secs_f64()
         );
         for side in &self.sides {
@@ -2404,7 +2442,7 @@ fn env_u64(name: &str, default: u64) -> u64 {
 }
 
 /// Aborts the process, with the call it is stuck in, when no call finishes for `limit`.
-fn watchdog(seed: u64, limit: Duration) {
+fn watchdog(limit: Duration) {
     std::thread::spawn(move || {
         let mut last = (u64::MAX, Instant::now());
         while !DONE.load(Ordering::Relaxed) {
@@ -2414,9 +2452,10 @@ fn watchdog(seed: u64, limit: Duration) {
                 last = (n, Instant::now());
             } else if last.1.elapsed() > limit {
                 let current = CURRENT.load(Ordering::Relaxed) as usize;
+                let seed = SEED.load(Ordering::Relaxed);
                 let side = ["plant", "controller"][current / FUNCS.len()];
                 eprintln!(
-                    "abi_fuzz: HANG: call #{n} ({side} {}) has not returned for {} s; reproduce with ABI_FUZZ_SEED={seed} ABI_FUZZ_TRACE=1",
+                    "abi_fuzz: HANG: call #{n} ({side} {}) has not returned for {} s; reproduce with ABI_FUZZ_SEED={seed} ABI_FUZZ_ROUNDS=1 ABI_FUZZ_TRACE=1",
                     FUNCS[current % FUNCS.len()].name(),
                     limit.as_secs()
                 );
@@ -2430,6 +2469,7 @@ fn watchdog(seed: u64, limit: Duration) {
 fn random_call_sequences_through_the_c_abi() {
     let seed = env_u64("ABI_FUZZ_SEED", 0x5eed_f00d_2010_1924);
     let per_fmu = env_u64("ABI_FUZZ_CALLS", 100_000);
+    let rounds = env_u64("ABI_FUZZ_ROUNDS", 3);
     let trace_all = std::env::var_os("ABI_FUZZ_TRACE").is_some_and(|v| v != "0");
     ECHO_LOG.store(
         std::env::var_os("ABI_FUZZ_LOG").is_some_and(|v| v != "0"),
@@ -2437,7 +2477,7 @@ fn random_call_sequences_through_the_c_abi() {
     );
     log::set_logger(&COUNTING_LOG).expect("the only logger of this test binary");
     log::set_max_level(log::LevelFilter::Trace);
-    watchdog(seed, Duration::from_secs(30));
+    watchdog(Duration::from_secs(30));
 
     let functions = Box::new(fmi2CallbackFunctions {
         logger: Some(fmi2::logger::callback_logger_handler),
@@ -2461,23 +2501,34 @@ fn random_call_sequences_through_the_c_abi() {
         current: None,
     };
     let start = Instant::now();
-    while fuzz.sides.iter().any(|s| s.calls < per_fmu) {
-        let k = if fuzz.sides[0].calls >= per_fmu {
-            1
-        } else if fuzz.sides[1].calls >= per_fmu {
-            0
-        } else {
-            fuzz.rng.below(2)
-        };
-        fuzz.turn(k);
+    for round in 0..rounds {
+        fuzz.start_round(seed.wrapping_add(round));
+        let target = fuzz.sides.each_ref().map(|s| s.calls + per_fmu);
+        while (0..2).any(|k| fuzz.sides[k].calls < target[k]) {
+            let k = if fuzz.sides[0].calls >= target[0] {
+                1
+            } else if fuzz.sides[1].calls >= target[1] {
+                0
+            } else {
+                fuzz.rng.below(2)
+            };
+            fuzz.turn(k);
+        }
+        fuzz.finish();
     }
-    fuzz.finish();
     let elapsed = start.elapsed();
     DONE.store(true, Ordering::Relaxed);
-    let report = fuzz.report(elapsed);
+    let report = fuzz.report(seed, rounds, elapsed);
     println!("{report}");
 
-    let mut failures = fuzz.violations.clone();
+    let mut failures: Vec<String> = fuzz
+        .violations
+        .iter()
+        .map(|v| match v.repeats {
+            0 => v.text.clone(),
+            n => format!("{}\n    ({n} more like it)", v.text),
+        })
+        .collect();
     if MESSAGES
         .iter()
         .map(|m| m.load(Ordering::Relaxed))
@@ -2487,14 +2538,14 @@ fn random_call_sequences_through_the_c_abi() {
         failures.push("the C logger never received a message".into());
     }
     for side in &fuzz.sides {
-        if side.steps_ok < per_fmu / 20 {
+        if side.steps_ok < rounds * per_fmu / 20 {
             failures.push(format!(
                 "{}: only {} successful steps: the sequences do not reach stepping often enough",
                 side.label, side.steps_ok
             ));
         }
     }
-    let bound = Duration::from_secs(120) * (per_fmu.div_ceil(100_000) as u32);
+    let bound = Duration::from_secs(120) * (rounds * per_fmu.div_ceil(100_000)) as u32;
     if elapsed > bound {
         failures.push(format!(
             "the run took {:.1} s (bound {} s)",
@@ -2504,7 +2555,7 @@ fn random_call_sequences_through_the_c_abi() {
     }
     assert!(
         failures.is_empty(),
-        "{} problem(s) (reproduce with ABI_FUZZ_SEED={seed}):\n{}\n\n{report}",
+        "{} problem(s) (reproduce one with ABI_FUZZ_SEED=<its seed> ABI_FUZZ_ROUNDS=1):\n{}\n\n{report}",
         failures.len(),
         failures.join("\n")
     );
@@ -2669,6 +2720,42 @@ fn fuzz_found_plant_outputs_read_with_ok_are_finite() {
         if fmu.exit() == OK {
             phases.push("stepComplete");
             read(phases[1]);
+        }
+    }
+}
+
+const PLANT_C: u32 = 11;
+
+/// A step that may exhaust the integrator's step budget (a 1 s step; an absurdly stiff damping)
+/// ends in fmi2OK or fmi2Discard with finite outputs, in bounded time. The time is printed: the
+/// budget is a count of steps, so this is what a master waits for one such call.
+#[test]
+fn a_step_that_may_exhaust_the_integrator_budget_ends_in_bounded_time() {
+    let lib = load("compliant_mechanism");
+    for (what, damping, h) in [
+        ("a 1 s step", None, 1.0),
+        ("c = 1e8 N s/m", Some(1e8), 2e-8),
+    ] {
+        let fmu = Script::new::<Plant>(&lib);
+        if let Some(c) = damping {
+            assert_eq!(fmu.set_real(PLANT_C, c), OK);
+        }
+        assert_eq!(fmu.set_real(1, 50e-6), OK);
+        assert_eq!(fmu.enter(), OK);
+        assert_eq!(fmu.exit(), OK);
+        let t0 = Instant::now();
+        // SAFETY: a live instance.
+        let status = unsafe { lib.fmi2DoStep(fmu.c, 0.0, h, 1) };
+        let elapsed = t0.elapsed();
+        println!(
+            "{what}: status {status} after {:.3} s",
+            elapsed.as_secs_f64()
+        );
+        assert!(status == OK || status == DISCARD, "{what}: status {status}");
+        assert!(elapsed < Duration::from_secs(5), "{what}: {elapsed:?}");
+        for vr in [2, 3, 4, 5, 6, 7] {
+            let (s, x) = fmu.get_real(vr);
+            assert!(s == OK && x.is_finite(), "{what}: output {vr} = {x} ({s})");
         }
     }
 }

@@ -299,7 +299,7 @@ impl Pair {
         self.step == STEPS || self.failure.is_some()
     }
 
-    fn free(self, libs: &Libraries) -> (Vec<u64>, Option<String>) {
+    fn free(self, libs: &Libraries) -> Outcome {
         // SAFETY: live instances, freed once.
         unsafe {
             libs.plant.fmi2FreeInstance(self.plant.0);
@@ -309,7 +309,10 @@ impl Pair {
     }
 }
 
-fn sequential(libs: &Libraries) -> Vec<(Vec<u64>, Option<String>)> {
+/// What a pair produced: its record and, if it failed, why.
+type Outcome = (Vec<u64>, Option<String>);
+
+fn sequential(libs: &Libraries) -> Vec<Outcome> {
     (0..PAIRS)
         .map(|j| {
             let mut pair = Pair::new(libs, j);
@@ -319,10 +322,9 @@ fn sequential(libs: &Libraries) -> Vec<(Vec<u64>, Option<String>)> {
         .collect()
 }
 
-fn threaded(libs: &Libraries) -> Vec<(Vec<u64>, Option<String>)> {
+fn threaded(libs: &Libraries) -> Vec<Outcome> {
     let slots: Vec<Mutex<Option<Pair>>> = (0..PAIRS).map(|_| Mutex::new(None)).collect();
-    let results: Vec<Mutex<Option<(Vec<u64>, Option<String>)>>> =
-        (0..PAIRS).map(|_| Mutex::new(None)).collect();
+    let results: Vec<Mutex<Option<Outcome>>> = (0..PAIRS).map(|_| Mutex::new(None)).collect();
     let ready = Barrier::new(THREADS);
     let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);

@@ -83,7 +83,7 @@ fn check_profile(theta0: f64, p: &Profile) {
     let (lo, hi) = p.theta_bounds();
     assert!(lo > 0.0 && hi < PI && lo <= hi, "bounds ({lo}, {hi})");
     let slack = 1e-9;
-    let mut probe = |t: f64| {
+    let probe = |t: f64| {
         let (theta, omega, alpha) = p.theta(t);
         assert!(
             theta.is_finite() && omega.is_finite() && alpha.is_finite(),

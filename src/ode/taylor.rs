@@ -48,30 +48,32 @@ pub struct Oscillator {
 
 impl Oscillator {
     /// Taylor coefficients a₀ … a₇ of x(t0 + τ) from the state (x₀, v₀) and the jet of k at x₀.
+    ///
+    /// The recursion written out (cⱼ = k⁽ʲ⁾/j!, and [δʲ]ₙ expanded by hand):
+    /// K₀ = c₀, K₁ = c₁a₁, K₂ = c₁a₂ + c₂a₁², K₃ = c₁a₃ + 2c₂a₁a₂ + c₃a₁³,
+    /// K₄ = c₁a₄ + c₂(2a₁a₃ + a₂²) + 3c₃a₁²a₂ + c₄a₁⁴,
+    /// K₅ = c₁a₅ + 2c₂(a₁a₄ + a₂a₃) + 3c₃(a₁²a₃ + a₁a₂²) + 4c₄a₁³a₂ (+ c₅a₁⁵, not known).
+    #[inline]
     pub fn coefficients(&self, x0: f64, v0: f64, jet: &Jet) -> [f64; DEGREE + 1] {
-        const INV_FACTORIAL: [f64; 5] = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0];
-        let mut a = [0.0; DEGREE + 1];
-        a[0] = x0;
-        a[1] = v0;
-        // powers[j][n]: coefficient of τⁿ in δʲ (δ = Σₙ≥₁ aₙ τⁿ), for j = 1 … 4.
-        let mut powers = [[0.0; DEGREE + 1]; 5];
-        powers[0][0] = 1.0;
-        for n in 0..=DEGREE - 2 {
-            let mut k_n = if n == 0 { jet[0] } else { 0.0 };
-            for j in 1..=n.min(4) {
-                // [δʲ]ₙ = Σᵢ aᵢ [δʲ⁻¹]ₙ₋ᵢ, i = 1 … n − j + 1 (all of them known by now).
-                let mut sum = 0.0;
-                for i in 1..=n - j + 1 {
-                    sum += a[i] * powers[j - 1][n - i];
-                }
-                powers[j][n] = sum;
-                k_n += jet[j] * INV_FACTORIAL[j] * sum;
-            }
-            let forcing = if n == 0 { self.f } else { 0.0 };
-            let n1 = (n + 1) as f64;
-            a[n + 2] = (forcing - self.c * n1 * a[n + 1] - k_n) / (self.m * n1 * (n + 2) as f64);
-        }
-        a
+        let [c0, c1, k2, k3, k4] = *jet;
+        let (c2, c3, c4) = (k2 * 0.5, k3 * (1.0 / 6.0), k4 * (1.0 / 24.0));
+        let (inv_m, c) = (1.0 / self.m, self.c);
+        let a1 = v0;
+        let a1s = a1 * a1;
+        let a2 = (self.f - c * a1 - c0) * inv_m * 0.5;
+        let a3 = (-2.0 * c * a2 - c1 * a1) * inv_m * (1.0 / 6.0);
+        let k_2 = c1 * a2 + c2 * a1s;
+        let a4 = (-3.0 * c * a3 - k_2) * inv_m * (1.0 / 12.0);
+        let k_3 = c1 * a3 + 2.0 * c2 * a1 * a2 + c3 * a1s * a1;
+        let a5 = (-4.0 * c * a4 - k_3) * inv_m * (1.0 / 20.0);
+        let k_4 = c1 * a4 + c2 * (2.0 * a1 * a3 + a2 * a2) + 3.0 * c3 * a1s * a2 + c4 * a1s * a1s;
+        let a6 = (-5.0 * c * a5 - k_4) * inv_m * (1.0 / 30.0);
+        let k_5 = c1 * a5
+            + 2.0 * c2 * (a1 * a4 + a2 * a3)
+            + 3.0 * c3 * (a1s * a3 + a1 * a2 * a2)
+            + 4.0 * c4 * a1s * a1 * a2;
+        let a7 = (-6.0 * c * a6 - k_5) * inv_m * (1.0 / 42.0);
+        [x0, a1, a2, a3, a4, a5, a6, a7]
     }
 }
 
@@ -96,6 +98,21 @@ fn advance(a: &[f64; DEGREE + 1], h: f64, omega: f64) -> (Vector2<f64>, Vector2<
         Vector2::new(x, v),
         Vector2::new(last * h6 * h, 7.0 * last * h6),
     )
+}
+
+/// x^(−1/6) for x > 0, to about 1e-6 relative (ample for a step-size proposal): a first guess
+/// from the exponent bits, then four Newton steps on y⁻⁶ = x. Deterministic, and a fraction of
+/// the cost of `powf` or `cbrt` from the soft-float library.
+#[inline]
+fn inverse_sixth_root(x: f64) -> f64 {
+    const ONE: u64 = 0x3ff0_0000_0000_0000;
+    let guess = (ONE + ONE / 6).wrapping_sub(x.to_bits() / 6);
+    let mut y = f64::from_bits(guess);
+    for _ in 0..4 {
+        let y3 = y * y * y;
+        y *= (7.0 - x * y3 * y3) * (1.0 / 6.0);
+    }
+    y
 }
 
 /// The error norm of an oscillator step, measured against the size of the oscillation rather
@@ -190,7 +207,7 @@ impl TaylorOscillator {
             let factor = if norm <= (SAFETY / GROW_MAX).powi(6) {
                 GROW_MAX
             } else {
-                (SAFETY * norm.powf(-1.0 / 6.0)).clamp(SHRINK_MIN, GROW_MAX)
+                (SAFETY * inverse_sixth_root(norm)).clamp(SHRINK_MIN, GROW_MAX)
             };
             if !(norm <= 1.0 && y_new.iter().all(|v| v.is_finite())) {
                 work.rejected += 1;
@@ -259,6 +276,62 @@ mod tests {
         Tolerance {
             relative: rtol,
             absolute: Vector2::new(rtol * 5e-9, rtol * 5e-9 * omega),
+        }
+    }
+
+    /// The general recursion Kₙ = Σⱼ cⱼ [δʲ]ₙ, term by term: the oracle for the closed form.
+    fn coefficients_by_recursion(o: &Oscillator, x0: f64, v0: f64, jet: &Jet) -> [f64; 8] {
+        let inv_factorial = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0];
+        let mut a = [0.0; 8];
+        a[0] = x0;
+        a[1] = v0;
+        let mut powers = [[0.0; 8]; 5];
+        powers[0][0] = 1.0;
+        for n in 0..=5 {
+            let mut k_n = if n == 0 { jet[0] } else { 0.0 };
+            for j in 1..=n.min(4) {
+                powers[j][n] = (1..=n - j + 1).map(|i| a[i] * powers[j - 1][n - i]).sum();
+                k_n += jet[j] * inv_factorial[j] * powers[j][n];
+            }
+            let forcing = if n == 0 { o.f } else { 0.0 };
+            let n1 = (n + 1) as f64;
+            a[n + 2] = (forcing - o.c * n1 * a[n + 1] - k_n) / (o.m * n1 * (n + 2) as f64);
+        }
+        a
+    }
+
+    #[test]
+    fn the_sixth_root_is_accurate_enough() {
+        for x in [1e-12f64, 3e-7, 0.01, 0.5, 1.0, 7.0, 1e5, 1e12] {
+            let want = x.powf(-1.0 / 6.0);
+            let got = inverse_sixth_root(x);
+            assert!((got - want).abs() < 1e-6 * want, "{x}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn the_closed_form_is_the_recursion() {
+        let o = Oscillator {
+            m: M,
+            c: 3e-7,
+            f: 2e-4,
+        };
+        for (x0, v0) in [(1e-5, 3.0), (-4e-5, -20.0), (0.0, 7.0), (2e-4, 0.0)] {
+            let jet = [
+                K * x0 + 1e8 * x0.powi(3),
+                K + 3e8 * x0 * x0,
+                6e8 * x0,
+                6e8,
+                2e11,
+            ];
+            let fast = o.coefficients(x0, v0, &jet);
+            let slow = coefficients_by_recursion(&o, x0, v0, &jet);
+            for (n, (f, s)) in fast.iter().zip(slow).enumerate() {
+                assert!(
+                    (f - s).abs() <= 1e-13 * s.abs().max(1e-300),
+                    "a{n}: {f} vs {s}"
+                );
+            }
         }
     }
 

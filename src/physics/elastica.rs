@@ -7,7 +7,8 @@
 //!
 //! The fast evaluator is a piecewise Chebyshev table generated at build time
 //! (`build_support/elastica_table.rs`) from the same exact solver; its relative error against
-//! the direct solution is below 1e-9 on |u| ≤ [`U_MAX`] (checked by the tests).
+//! the direct solution is below 1e-9 on |u| ≤ [`U_MAX`] (checked by the tests). The same table
+//! gives the first four derivatives of p(u) for Taylor-series integration ([`p_jet`]).
 
 mod exact;
 
@@ -103,19 +104,20 @@ fn clenshaw<const N: usize>(c: &[f64; N], t: f64) -> f64 {
     c[0] + t * b1 - b2
 }
 
-/// Sum of the Chebyshev series `c` (full-weight c₀) at t ∈ [−1, 1] by Clenshaw's recurrence,
-/// each step written as (c_k − b_{k+2}) + 2t b_{k+1} so that only one multiply and one add lie
-/// on the dependency chain (same sum as [`clenshaw`] up to rounding).
+/// Clenshaw sums at t ∈ [−1, 1] of L Chebyshev series at once, `c[k][l]` being coefficient k of
+/// series l (full-weight c₀). Each lane performs exactly the operations of [`clenshaw`], so a
+/// lane holds the same bits as `clenshaw` of its series (trailing zero coefficients change
+/// nothing); the lanes are independent, which lets the compiler pair them in SIMD registers.
 #[inline(always)]
-fn clenshaw_fast<const N: usize>(c: &[f64; N], t: f64) -> f64 {
+fn clenshaw_lanes<const N: usize, const L: usize>(c: &[[f64; L]; N], t: f64) -> [f64; L] {
     let t2 = t + t;
-    let (mut b1, mut b2) = (0.0, 0.0);
-    for &ck in c[1..].iter().rev() {
-        let b0 = (ck - b2) + t2 * b1;
+    let (mut b1, mut b2) = ([0.0; L], [0.0; L]);
+    for ck in c[1..].iter().rev() {
+        let b0: [f64; L] = std::array::from_fn(|l| ck[l] + t2 * b1[l] - b2[l]);
         b2 = b1;
         b1 = b0;
     }
-    (c[0] - b2) + t * b1
+    std::array::from_fn(|l| c[0][l] + t * b1[l] - b2[l])
 }
 
 /// Table row, local variable t ∈ [−1, 1] and dt/du for 0 ≤ a ≤ U_MAX.
@@ -186,23 +188,26 @@ pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
 /// Fast p(u) and its first four derivatives in u, `[p, dp/du, d²p/du², d³p/du³, d⁴p/du⁴]`
 /// (all dimensionless), at normalized deflection u [1], |u| ≤ [`U_MAX`].
 ///
-/// p and its even derivatives are odd in u, the odd derivatives even. `jet[0]` is bit-identical
-/// to [`p_of_u`] and `jet[1]` to the slope of [`p_and_slope`]; the higher derivatives are the
-/// exact derivatives of the same tabulated polynomial g(t) (build-time Chebyshev series of
-/// dᵏg/dtᵏ, summed at the same t), scaled by (dt/du)ᵏ and combined with the closed-form
-/// derivatives of q(u) = u/(1 − u)² by Leibniz' rule (p = g q). At u = ±0 the even derivatives
-/// are exactly 0, as for the odd function p.
-#[inline]
+/// p and its even derivatives are odd in u, the odd derivatives even (bit for bit); at u = ±0
+/// the even derivatives are exactly 0, as for the odd function p. `jet[0]` is bit-identical to
+/// [`p_of_u`] and `jet[1]` to the slope of [`p_and_slope`]. With p = g q, q(u) = u/(1 − u)²,
+/// the derivatives dᵏg/dtᵏ (k = 2, 3, 4) come from their own build-time Chebyshev series
+/// (`build_support/elastica_table.rs`), summed at the same t of the same sub-interval and scaled
+/// by (dt/du)ᵏ, and are combined with the closed-form derivatives of q by Leibniz' rule.
+/// Relative accuracy against the direct solution: ≈ 1e-10 in d²p/du², ≈ 1e-9 in d³p/du³,
+/// ≈ 1e-8 in d⁴p/du⁴ (the higher series are fitted independently of g's 10-term series, so they
+/// are not exactly its derivatives; they differ from them by no more than that).
+#[inline(always)]
 pub fn p_jet(u: f64) -> Result<[f64; 5], PhysicsError> {
     let a = check_u(u)?;
     let (i, t, dt_du) = locate(a);
-    let g = clenshaw(&G_CHEB[i], t);
+    let [g, g1, g2, g3, g4, _] = clenshaw_lanes(&JET_CHEB[i], t);
     // dᵏg/duᵏ = dᵏg/dtᵏ (dt/du)ᵏ (t is affine in u on the sub-interval)
     let s2 = dt_du * dt_du;
-    let g1 = clenshaw(&DG_CHEB[i], t) * dt_du;
-    let g2 = clenshaw_fast(&D2G_CHEB[i], t) * s2;
-    let g3 = clenshaw_fast(&D3G_CHEB[i], t) * (s2 * dt_du);
-    let g4 = clenshaw_fast(&D4G_CHEB[i], t) * (s2 * s2);
+    let g1 = g1 * dt_du;
+    let g2 = g2 * s2;
+    let g3 = g3 * (s2 * dt_du);
+    let g4 = g4 * (s2 * s2);
     let q = 1.0 - a;
     let q2 = q * q;
     let p = g * a / q2; // same rounding as p_of_u
@@ -471,6 +476,7 @@ mod tests {
             Err(PhysicsError::Invalid { .. })
         ));
     }
+
     /// Fornberg's finite-difference weights `w[d][i]` for the d-th derivative (d ≤ `m`) at 0
     /// from values at the nodes `x`.
     fn fornberg(x: &[f64], m: usize) -> Vec<Vec<f64>> {
@@ -501,60 +507,106 @@ mod tests {
         (0..=m).map(|d| c.iter().map(|r| r[d]).collect()).collect()
     }
 
-    /// p and its first four derivatives at u from an 11-point central stencil of step `h` on
-    /// the direct solution (orders of accuracy 10, 10, 8, 8 in h).
+    /// p and its first four derivatives at u by 11-point central differences of step `h` on
+    /// the direct solution (orders of accuracy 10, 10, 8, 8 in h); `w` from [`fornberg`] on
+    /// the nodes −5..=5.
     fn direct_jet(u: f64, h: f64, w: &[Vec<f64>]) -> [f64; 5] {
         let vals: Vec<f64> = (-5..=5)
             .map(|i| solve_deflection(u + i as f64 * h).unwrap().p)
             .collect();
-        let mut out = [solve_deflection(u).unwrap().p, 0.0, 0.0, 0.0, 0.0];
-        for d in 1..=4 {
+        let mut out = [vals[5], 0.0, 0.0, 0.0, 0.0];
+        for (d, o) in out.iter_mut().enumerate().skip(1) {
             let s: f64 = w[d].iter().zip(&vals).map(|(a, b)| a * b).sum();
-            out[d] = s / h.powi(d as i32);
+            *o = s / h.powi(d as i32);
         }
         out
     }
 
-    #[test]
-    fn explore_jet() {
-        let nodes: Vec<f64> = (-5..=5).map(|i| i as f64).collect();
-        let w = fornberg(&nodes, 4);
-        for c in [0.015] {
-            let mut worst = [0.0f64; 5];
-            let mut worst_fd = [0.0f64; 5];
-            for k in 0..=190 {
-                let u = (k as f64 * 0.005).min(U_MAX);
-                let v = 1.0 - u;
-                let h = c * v;
-                let r1 = direct_jet(u, h, &w);
-                let r2 = direct_jet(u, 1.3 * h, &w);
-                let j = p_jet(u).unwrap();
-                for d in 0..5 {
-                    let sc = r1[d].abs() + 1e-300;
-                    let sc = if d % 2 == 0 && d > 0 && u < 0.05 {
-                        r1[d - 1].abs()
-                    } else {
-                        sc
-                    };
-                    worst[d] = worst[d].max((j[d] - r1[d]).abs() / sc);
-                    if d == 4 && k % 5 == 0 {
-                        eprintln!(
-                            "u={u:.3} d4 rel {:.1e} d3 {:.1e} d2 {:.1e}  {:.3e}",
-                            (j[d] - r1[d]).abs() / sc,
-                            (j[3] - r1[3]).abs() / r1[3].abs(),
-                            (j[2] - r1[2]).abs() / r1[2].abs(),
-                            r1[4]
-                        );
+    /// Dense grid of u in [0, U_MAX]: steps of 1e-3 plus both sides of every sub-interval end.
+    fn jet_grid() -> Vec<f64> {
+        let mut us: Vec<f64> = (0..=950).map(|k| (k as f64 * 1e-3).min(U_MAX)).collect();
+        for o in 0..TABLE_OCTAVES {
+            for k in 0..=TABLE_PER_OCTAVE {
+                let v = (1.0 + k as f64 / TABLE_PER_OCTAVE as f64) * 0.5f64.powi(o as i32 + 1);
+                let u = 1.0 - v;
+                for side in [u * (1.0 - 1e-13), u, u * (1.0 + 1e-13)] {
+                    if (0.0..=U_MAX).contains(&side) {
+                        us.push(side);
                     }
-                    worst_fd[d] = worst_fd[d].max((r2[d] - r1[d]).abs() / sc);
                 }
             }
-            let f = |a: [f64; 5]| a.map(|x| format!("{x:.1e}")).join(" ");
-            eprintln!(
-                "c={c}: table vs fd {}  fd(h) vs fd(1.3h) {}",
-                f(worst),
-                f(worst_fd)
+        }
+        us
+    }
+
+    #[test]
+    fn jet_matches_derivatives_of_direct_solution() {
+        let nodes: Vec<f64> = (-5..=5).map(f64::from).collect();
+        let w = fornberg(&nodes, 4);
+        // derivatives scale like 1/(1 − u)^(j+2): a step proportional to 1 − |u|
+        let step = |u: f64| 0.015 * (1.0 - u.abs());
+        // floors for the even orders, which vanish at u = 0: their size at |u| = 0.1
+        let floor = direct_jet(0.1, step(0.1), &w).map(f64::abs);
+        let (mut err, mut fd_err) = ([0.0f64; 5], [0.0f64; 5]);
+        for a in jet_grid() {
+            for u in [a, -a] {
+                let reference = direct_jet(u, step(u), &w);
+                let check = direct_jet(u, 1.3 * step(u), &w);
+                let jet = p_jet(u).unwrap();
+                for j in 0..5 {
+                    let scale = if j % 2 == 0 {
+                        reference[j].abs().max(floor[j])
+                    } else {
+                        reference[j].abs()
+                    };
+                    err[j] = err[j].max((jet[j] - reference[j]).abs() / scale);
+                    fd_err[j] = fd_err[j].max((check[j] - reference[j]).abs() / scale);
+                }
+            }
+        }
+        let show = |e: [f64; 5]| e.map(|x| format!("{x:.1e}")).join(", ");
+        eprintln!(
+            "p_jet vs direct differences, max relative error per order: {}",
+            show(err)
+        );
+        eprintln!("  (reference with step h vs 1.3 h: {})", show(fd_err));
+        // the finite-difference reference itself is good to ≈ 1e-8
+        assert!(fd_err[1..].iter().all(|&e| e <= 3e-8), "{fd_err:?}");
+        assert!(err[0] <= 1e-12 && err[1] <= 1e-9, "{err:?}");
+        assert!(
+            err[2] <= 1e-8 && err[3] <= 3e-8 && err[4] <= 1e-7,
+            "{err:?}"
+        );
+    }
+
+    #[test]
+    fn jet_agrees_with_slope_series_and_symmetry() {
+        for a in jet_grid() {
+            let jet = p_jet(a).unwrap();
+            let (p, dp) = p_and_slope(a).unwrap();
+            assert_eq!((jet[0], jet[1]), (p, dp), "u={a}");
+            assert_eq!(jet[0], p_of_u(a).unwrap());
+            let m = p_jet(-a).unwrap();
+            assert_eq!(m, [-jet[0], jet[1], -jet[2], jet[3], -jet[4]], "u={a}");
+            assert!(jet.iter().all(|v| v.is_finite()) && jet[1..].iter().all(|&v| v >= 0.0));
+        }
+        // small-deflection series p = 3u + (108/35) u³ + O(u⁵): p'(0) = 3, p'''(0) = 648/35
+        for u in [0.0, -0.0] {
+            let jet = p_jet(u).unwrap();
+            assert_eq!((jet[0], jet[2], jet[4]), (u, 0.0, 0.0));
+            assert!(
+                rel(jet[1], 3.0) < 1e-10 && rel(jet[3], 648.0 / 35.0) < 1e-8,
+                "{jet:?}"
             );
         }
+        let tiny = p_jet(1e-300).unwrap();
+        assert!(rel(tiny[0], 3e-300) < 1e-10 && tiny[2].abs() < 1e-6 && tiny[4].abs() < 1e-4);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(matches!(p_jet(bad), Err(PhysicsError::Invalid { .. })));
+        }
+        for out in [0.951, -0.951, 1.0, 1e300] {
+            assert!(matches!(p_jet(out), Err(PhysicsError::OutOfRange { .. })));
+        }
+        assert!(p_jet(U_MAX).is_ok() && p_jet(-U_MAX).is_ok());
     }
 }

@@ -60,3 +60,11 @@ pub trait SpringForce {
     /// Restoring force k_NF(x) [N] at shuttle displacement `x` [m].
     fn spring_force(&self, x: f64) -> Result<f64, PhysicsError>;
 }
+
+/// k_NF and its first four derivatives at x: [k, dk/dx, d²k/dx², d³k/dx³, d⁴k/dx⁴] in N, N/m, N/m², N/m³, N/m⁴.
+pub trait SpringJet: SpringForce {
+    /// `[k, dk/dx, d²k/dx², d³k/dx³, d⁴k/dx⁴]` [N, N/m, N/m², N/m³, N/m⁴] at shuttle
+    /// displacement `x` [m], for a Taylor-series integrator. Refused exactly where
+    /// [`SpringForce::spring_force`] refuses; `jet[0]` is bit-identical to `spring_force(x)`.
+    fn spring_jet(&self, x: f64) -> Result<[f64; 5], PhysicsError>;
+}

@@ -1,9 +1,10 @@
 //! The folded-beam suspension built from identical fixed-free cantilevers (physics.md §3, the
 //! paper's Eq. 17): `n_series` cantilevers in series and `n_parallel` in parallel, so at shuttle
 //! displacement X [m] each cantilever deflects u = X / (n_series L) and the restoring force is
-//! `k_NF(X) = n_parallel (E I / L²) p(u)`, odd in X.
+//! `k_NF(X) = n_parallel (E I / L²) p(u)`, odd in X, and its derivatives
+//! `k⁽ʲ⁾(X) = n_parallel (E I / L²) p⁽ʲ⁾(u) / (n_series L)ʲ` ([`SpringJet`]).
 
-use super::{PhysicsError, SpringForce, elastica, fit};
+use super::{PhysicsError, SpringForce, SpringJet, elastica, fit};
 
 /// Which load–deflection law p(u) of one cantilever the suspension uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -209,6 +210,52 @@ impl SpringForce for Suspension {
     }
 }
 
+impl SpringJet for Suspension {
+    /// `[k, dk/dx, d²k/dx², d³k/dx³, d⁴k/dx⁴]` [N, N/m, N/m², N/m³, N/m⁴] at shuttle
+    /// displacement `x` [m]: k⁽ʲ⁾(x) = n_parallel (E I / L²) p⁽ʲ⁾(u) / (n_series L)ʲ.
+    ///
+    /// Same range checks and errors as [`SpringForce::spring_force`] (`OutOfRange` beyond
+    /// [`Suspension::x_limit`], `Invalid` for NaN); `jet[0]` is bit-identical to `spring_force(x)`
+    /// and `jet[1]` to the slope of [`Suspension::spring_force_and_slope`]. k and its even
+    /// derivatives are odd in x, the odd derivatives even, bit for bit. At x = ±0 the even
+    /// derivatives are 0; for the rational fit this is the mean of its one-sided values, as its
+    /// odd extension sign(u) p_fit(|u|) has a jump in d²k/dx² (and d⁴k/dx⁴) at x = 0.
+    /// `Invalid` if a derivative overflows (only for absurdly small L).
+    #[inline]
+    fn spring_jet(&self, x: f64) -> Result<[f64; 5], PhysicsError> {
+        let u = self.checked_u(x)?;
+        let [p, p1, p2, p3, p4] = match self.model {
+            StiffnessModel::Exact => elastica::p_jet(u)?,
+            StiffnessModel::RationalFit => {
+                // odd extension: p⁽ʲ⁾(u) = sign(u)^(j+1) p_fit⁽ʲ⁾(|u|)
+                let a = u.abs();
+                let [p, p1, p2, p3, p4] = fit::p_fit_jet(a);
+                let sign = if a > 0.0 { 1.0f64.copysign(u) } else { 0.0 };
+                [p.copysign(u), p1, p2 * sign, p3, p4 * sign]
+            }
+            StiffnessModel::Linear => [3.0 * u, 3.0, 0.0, 0.0, 0.0],
+        };
+        let scale = self.force_scale();
+        let nl = self.n_series as f64 * self.l;
+        let r = 1.0 / nl;
+        let r2 = r * r;
+        let jet = [
+            scale * p,
+            scale * p1 / nl, // same rounding as spring_force_and_slope
+            scale * p2 * r2,
+            scale * p3 * (r2 * r),
+            scale * p4 * (r2 * r2),
+        ];
+        match jet.iter().find(|v| !v.is_finite()) {
+            None => Ok(jet),
+            Some(&value) => Err(PhysicsError::Invalid {
+                what: "k_NF derivative",
+                value,
+            }),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -329,5 +376,112 @@ mod tests {
         assert!(Suspension::new(1e300, 1e300, 1e-300, 1.0, 1, 1, StiffnessModel::Exact).is_err());
         assert_eq!(StiffnessModel::from_i32(2), Ok(StiffnessModel::RationalFit));
         assert!(StiffnessModel::from_i32(0).is_err());
+    }
+
+    /// x on [−x_limit, x_limit] densely, with 0, ±0, tiny values and the limits.
+    fn jet_points(s: &Suspension) -> Vec<f64> {
+        let lim = s.x_limit();
+        let mut xs: Vec<f64> = (-2000..=2000).map(|k| k as f64 / 2000.0 * lim).collect();
+        xs.extend([0.0, -0.0, 1e-300, -1e-300, 1e-12, lim, -lim]);
+        xs
+    }
+
+    #[test]
+    fn jet_agrees_with_force_slope_and_symmetry() {
+        for model in MODELS {
+            let s = paper(model);
+            for x in jet_points(&s) {
+                let jet = s.spring_jet(x).unwrap();
+                assert_eq!(
+                    jet[0].to_bits(),
+                    s.spring_force(x).unwrap().to_bits(),
+                    "{model:?} x={x}"
+                );
+                assert_eq!((jet[0], jet[1]), s.spring_force_and_slope(x).unwrap());
+                let m = s.spring_jet(-x).unwrap();
+                assert_eq!(
+                    m,
+                    [-jet[0], jet[1], -jet[2], jet[3], -jet[4]],
+                    "{model:?} x={x}"
+                );
+                assert!(jet.iter().all(|v| v.is_finite()));
+            }
+            let zero = s.spring_jet(0.0).unwrap();
+            assert_eq!((zero[0], zero[2], zero[4]), (0.0, 0.0, 0.0), "{model:?}");
+        }
+        let lin = paper(StiffnessModel::Linear).spring_jet(1e-4).unwrap();
+        let k = paper(StiffnessModel::Linear).linear_stiffness();
+        assert!(((lin[1] - k) / k).abs() < 1e-15 && lin[2..] == [0.0; 3]);
+    }
+
+    #[test]
+    fn jet_chain_rule_matches_finite_differences_in_x() {
+        // each order against 4th-order central differences of the one below, in x itself
+        for model in MODELS {
+            let s = paper(model);
+            let lim = s.x_limit();
+            let h = 1e-5 * lim;
+            for k in -40..=40 {
+                let x = k as f64 / 40.0 * 0.98 * lim;
+                if model == StiffnessModel::RationalFit && x.abs() < 3.0 * h {
+                    continue; // the odd extension's kink: even orders jump at x = 0
+                }
+                let jet = s.spring_jet(x).unwrap();
+                for j in 1..5 {
+                    let f = |d: f64| s.spring_jet(x + d * h).unwrap()[j - 1];
+                    let fd = (8.0 * (f(1.0) - f(-1.0)) - (f(2.0) - f(-2.0))) / (12.0 * h);
+                    // scale of the order: its size, floored by the next lower order / x_limit
+                    let scale = jet[j].abs().max(jet[j - 1].abs() / lim);
+                    assert!(
+                        (jet[j] - fd).abs() <= 1e-6 * scale,
+                        "{model:?} x={x} order {j}: {} vs {fd}",
+                        jet[j]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn jet_refuses_like_spring_force() {
+        for model in MODELS {
+            let s = paper(model);
+            let lim = s.x_limit();
+            for x in [
+                lim * (1.0 + 1e-12),
+                -2.0 * lim,
+                1e300,
+                f64::NAN,
+                f64::INFINITY,
+                -f64::INFINITY,
+            ] {
+                let e = s.spring_jet(x).unwrap_err();
+                // same variant, fields and bound (Debug, since NaN ≠ NaN)
+                let want = s.spring_force(x).unwrap_err();
+                assert_eq!(format!("{e:?}"), format!("{want:?}"), "{model:?} x={x}");
+            }
+            // arbitrary bit patterns: never a panic, refused exactly when the force is
+            let mut b: u64 = 0x9e37_79b9_7f4a_7c15;
+            for _ in 0..20_000 {
+                b ^= b << 13;
+                b ^= b >> 7;
+                b ^= b << 17;
+                let x = f64::from_bits(b);
+                assert_eq!(s.spring_jet(x).is_ok(), s.spring_force(x).is_ok(), "{x:e}");
+            }
+        }
+        // fit: the one-sided second derivatives at x → ±0 differ in sign (kink of the odd
+        // extension), and the value at 0 is their mean
+        let fit = paper(StiffnessModel::RationalFit);
+        let right = fit.spring_jet(1e-300).unwrap()[2];
+        assert!(right < 0.0 && fit.spring_jet(-1e-300).unwrap()[2] == -right);
+        // derivatives that overflow are refused, the force is still given
+        let tiny = Suspension::new(1.0, 1e-300, 1e-160, 1.0, 4, 8, StiffnessModel::Exact).unwrap();
+        let x = 0.5 * tiny.x_limit();
+        assert!(tiny.spring_force(x).is_ok());
+        assert!(matches!(
+            tiny.spring_jet(x),
+            Err(PhysicsError::Invalid { .. })
+        ));
     }
 }
