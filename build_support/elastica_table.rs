@@ -23,9 +23,10 @@
 //!   sub-interval itself: the sub-interval then lies in the interior of the fitted window, where
 //!   derivatives of Chebyshev series amplify errors far less (≈ 1e-8 relative in d⁴p/du⁴).
 //!
-//! For the jet evaluator the five series g, dg/dt, …, d⁴g/dt⁴ are also written interleaved
-//! (`JET_CHEB`, coefficient k of every series side by side), so that one Clenshaw recurrence
-//! sums them in lockstep, two lanes per SSE2 instruction.
+//! The three higher series (8 terms each) are written interleaved, coefficient k of each side by
+//! side (`DJET_CHEB`), so that the evaluator sums them with one Clenshaw recurrence in lockstep
+//! from one cache-friendly row.
+//!
 //! The values at the Chebyshev nodes come from the same exact solver as the library
 //! (`src/physics/elastica/exact.rs`, compiled here a second time), so the solver is written once.
 //!
@@ -54,11 +55,8 @@ const DERIV_WIDEN: f64 = 1.5;
 const DERIV_NODES: usize = 64;
 /// Terms kept of the least-squares series of g on the window.
 const DERIV_TERMS: usize = 16;
-/// Terms of the re-expanded series of d²g/dt², d³g/dt³, d⁴g/dt⁴ on the sub-interval.
-const DERIV_LEN: [usize; 3] = [10, 9, 8];
-/// Lanes of the jet table: g and its four derivatives, padded to an even count (pairs of lanes
-/// fill one SSE2 register).
-const JET_LANES: usize = 6;
+/// Terms of the re-expanded series of d²g/dt², d³g/dt³ and d⁴g/dt⁴ on the sub-interval.
+const DERIV_LEN: usize = 8;
 
 /// Chebyshev coefficients `a` (full-weight a₀: f(t) = Σ a_k T_k(t)) of samples `f` at the
 /// first-kind nodes `t_j = cos(π (j + ½) / n)`.
@@ -155,10 +153,9 @@ fn high_derivative_series(o: usize, k: usize) -> io::Result<[Vec<f64>; 3]> {
     for (m, series) in out.iter_mut().enumerate() {
         d = cheb_derivative(&d); // d^(m+2) g / ds^(m+2)
         let order = m as i32 + 2;
-        let len = DERIV_LEN[m];
         // d/dt = (1 / DERIV_WIDEN) d/ds
-        let values: Vec<f64> = (0..len)
-            .map(|j| cheb_sum(&d, cheb_node(j, len) / DERIV_WIDEN) / DERIV_WIDEN.powi(order))
+        let values: Vec<f64> = (0..DERIV_LEN)
+            .map(|j| cheb_sum(&d, cheb_node(j, DERIV_LEN) / DERIV_WIDEN) / DERIV_WIDEN.powi(order))
             .collect();
         *series = cheb_coefficients(&values);
     }
@@ -189,6 +186,24 @@ fn write_array(out: &mut String, doc: &str, name: &str, rows: &[Vec<f64>]) -> io
     }
     out.push_str("];\n");
     Ok(())
+}
+
+/// Per sub-interval, `terms` rows holding coefficient k of each series of `series` side by side
+/// (0 beyond a series' length).
+fn interleave(series: &[Vec<Vec<f64>>], terms: usize) -> Vec<Vec<Vec<f64>>> {
+    let intervals = series.first().map_or(0, Vec::len);
+    (0..intervals)
+        .map(|i| {
+            (0..terms)
+                .map(|k| {
+                    series
+                        .iter()
+                        .map(|rows| rows[i].get(k).copied().unwrap_or(0.0))
+                        .collect()
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Appends `const NAME: [[[f64; lanes]; terms]; rows] = [...];` to `out`.
@@ -225,9 +240,7 @@ pub fn table_source() -> io::Result<String> {
     }
     // the widened window of the last octave must stay within the direct solver's range
     let top = node_u(OCTAVES - 1, 0, -DERIV_WIDEN);
-    let lengths_fit = DERIV_LEN.iter().all(|&n| n <= TERMS);
-    if !(TERMS >= 2 && DERIV_TERMS >= 5 && DERIV_NODES >= DERIV_TERMS && lengths_fit && top < 0.99)
-    {
+    if !(TERMS >= 2 && DERIV_TERMS >= 5 && DERIV_NODES >= DERIV_TERMS && top < 0.99) {
         return Err(io::Error::other("bad table parameters"));
     }
     let intervals = OCTAVES * PER_OCTAVE;
@@ -273,39 +286,16 @@ pub fn table_source() -> io::Result<String> {
         "DG_CHEB",
         &dg_rows,
     )?;
-    // the jet table: coefficient k of g, dg/dt, d²g/dt², d³g/dt³, d⁴g/dt⁴ side by side (zero
-    // above a series' length, which leaves its Clenshaw sum bit for bit unchanged), so that the
-    // evaluator sums the five series in lockstep
-    let lanes = [
-        &g_rows,
-        &dg_rows,
-        &high_rows[0],
-        &high_rows[1],
-        &high_rows[2],
-    ];
-    let jet_rows: Vec<Vec<Vec<f64>>> = (0..intervals)
-        .map(|i| {
-            (0..TERMS)
-                .map(|k| {
-                    let mut c: Vec<f64> = lanes
-                        .iter()
-                        .map(|rows| rows[i].get(k).copied().unwrap_or(0.0))
-                        .collect();
-                    c.resize(JET_LANES, 0.0);
-                    c
-                })
-                .collect()
-        })
-        .collect();
+    // coefficient k of the three higher series side by side, summed by one Clenshaw recurrence
     write_lanes(
         &mut out,
         &format!(
-            "Chebyshev coefficients per sub-interval and order k of, side by side, g, dg/dt (as \
-             G_CHEB, DG_CHEB), d²g/dt², d³g/dt³, d⁴g/dt⁴ (from the {DERIV_TERMS}-term \
-             least-squares series of g on a window {DERIV_WIDEN} sub-intervals wide) and 0."
+            "Chebyshev coefficients per sub-interval and order k of d²g/dt², d³g/dt³ and \
+             d⁴g/dt⁴ side by side, from the {DERIV_TERMS}-term least-squares series of g on a \
+             window {DERIV_WIDEN} sub-intervals wide."
         ),
-        "JET_CHEB",
-        &jet_rows,
+        "DJET_CHEB",
+        &interleave(&high_rows, DERIV_LEN),
     )?;
     write_array(
         &mut out,

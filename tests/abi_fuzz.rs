@@ -373,7 +373,8 @@ struct Inst {
     time: Option<f64>,
     /// The controller's profile text, when known.
     profile: Option<Vec<u8>>,
-    /// Set up with a tolerance so tight that every step exhausts the integrator's budget.
+    /// Set up with a tolerance so tight, or with parameter values so odd, that a step may
+    /// exhaust the integrator's budget: stepped rarely, so the run stays short.
     expensive: bool,
 }
 
@@ -382,6 +383,7 @@ struct Snap {
     ptr: fmi2FMUstate,
     state: Option<State>,
     time: Option<f64>,
+    expensive: bool,
 }
 
 /// One FMU under test and everything the harness keeps about it.
@@ -1182,7 +1184,7 @@ impl Fuzzer {
         if status == OK {
             let inst = &mut self.sides[k].insts[i];
             inst.time = Some(start);
-            inst.expensive = tol_defined != 0 && tolerance < 1e-12;
+            inst.expensive |= tol_defined != 0 && tolerance < 1e-12;
         }
     }
 
@@ -1445,9 +1447,11 @@ impl Fuzzer {
         let mut raw_texts: Vec<Vec<u8>> = Vec::with_capacity(n);
         let mut bad_value = false;
         let mut not_settable = false;
+        let mut odd_parameter = false;
         for vr in &vrs {
             let var = self.sides[k].var(*vr);
             let weird = self.rng.chance(weird_share);
+            odd_parameter |= weird && var.is_some_and(|v| v.causality == Causality::Parameter);
             if let (Some(v), Some(s)) = (var, exact(states))
                 && family(v.kind) == kind
                 && !settable(v, s)
@@ -1550,6 +1554,10 @@ impl Fuzzer {
         self.after(k, f, status, t0.elapsed(), what);
         let must_fail = wrong || bad_value || not_settable || (n > 0 && (null_vr || null_value));
         self.expect(f, status, states, must_fail, n == 0);
+        // Odd parameter values may have been taken (all of them, or those before a refusal).
+        if odd_parameter && (status == OK || n > 1) {
+            self.sides[k].insts[i].expensive = true;
+        }
         // The profile the controller holds now.
         if kind == Kind::String {
             let profile_vr = self.sides[k]
@@ -1742,6 +1750,7 @@ impl Fuzzer {
             ptr: slot,
             state: exact(states),
             time,
+            expensive: self.sides[k].insts[i].expensive,
         };
         match own {
             Some(j) => {
@@ -1789,12 +1798,13 @@ impl Fuzzer {
         if status == OK
             && let Some(j) = own
         {
-            let (state, time) = (self.sides[k].snaps[j].state, self.sides[k].snaps[j].time);
+            let snap = &self.sides[k].snaps[j];
+            let (state, time, expensive) = (snap.state, snap.time, snap.expensive);
             let inst = &mut self.sides[k].insts[i];
             inst.states = state.map_or(SAVABLE, bit);
             inst.time = time;
             inst.profile = None;
-            inst.expensive = false;
+            inst.expensive = expensive;
             // What the instance says its time is must be the time of the state.
             if let (Some(State::StepComplete | State::StepFailed | State::Terminated), Some(t)) =
                 (state, time)
@@ -2072,6 +2082,7 @@ impl Fuzzer {
             ptr: slot,
             state,
             time,
+            expensive: how != "exact",
         };
         match own {
             Some(j) => {

@@ -100,15 +100,15 @@ fn advance(a: &[f64; DEGREE + 1], h: f64, omega: f64) -> (Vector2<f64>, Vector2<
     )
 }
 
-/// x^(−1/6) for x > 0, to about 1e-6 relative (ample for a step-size proposal): a first guess
-/// from the exponent bits, then four Newton steps on y⁻⁶ = x. Deterministic, and a fraction of
+/// x^(−1/6) for x > 0, to about 1e-3 relative (ample for a step-size proposal): a first guess
+/// from the exponent bits, then two Newton steps on y⁻⁶ = x. Deterministic, and a fraction of
 /// the cost of `powf` or `cbrt` from the soft-float library.
 #[inline]
 fn inverse_sixth_root(x: f64) -> f64 {
     const ONE: u64 = 0x3ff0_0000_0000_0000;
     let guess = (ONE + ONE / 6).wrapping_sub(x.to_bits() / 6);
     let mut y = f64::from_bits(guess);
-    for _ in 0..4 {
+    for _ in 0..2 {
         let y3 = y * y * y;
         y *= (7.0 - x * y3 * y3) * (1.0 / 6.0);
     }
@@ -131,8 +131,8 @@ fn oscillator_norm(
         .abs()
         .max(y_new[0].abs())
         .max(y[1].abs().max(y_new[1].abs()) / omega);
-    let scale_x = tolerance.absolute[0] + tolerance.relative * amplitude;
-    let (rx, rv) = (err[0] / scale_x, err[1] / (omega * scale_x));
+    let inv_scale_x = 1.0 / (tolerance.absolute[0] + tolerance.relative * amplitude);
+    let (rx, rv) = (err[0] * inv_scale_x, err[1] * inv_scale_x / omega);
     (0.5 * (rx * rx + rv * rv)).sqrt()
 }
 
@@ -305,7 +305,7 @@ mod tests {
         for x in [1e-12f64, 3e-7, 0.01, 0.5, 1.0, 7.0, 1e5, 1e12] {
             let want = x.powf(-1.0 / 6.0);
             let got = inverse_sixth_root(x);
-            assert!((got - want).abs() < 1e-6 * want, "{x}: {got} vs {want}");
+            assert!((got - want).abs() < 1e-3 * want, "{x}: {got} vs {want}");
         }
     }
 

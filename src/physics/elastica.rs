@@ -105,9 +105,7 @@ fn clenshaw<const N: usize>(c: &[f64; N], t: f64) -> f64 {
 }
 
 /// Clenshaw sums at t ∈ [−1, 1] of L Chebyshev series at once, `c[k][l]` being coefficient k of
-/// series l (full-weight c₀). Each lane performs exactly the operations of [`clenshaw`], so a
-/// lane holds the same bits as `clenshaw` of its series (trailing zero coefficients change
-/// nothing); the lanes are independent, which lets the compiler pair them in SIMD registers.
+/// series l (full-weight c₀); each lane performs exactly the operations of [`clenshaw`].
 #[inline(always)]
 fn clenshaw_lanes<const N: usize, const L: usize>(c: &[[f64; L]; N], t: f64) -> [f64; L] {
     let t2 = t + t;
@@ -190,41 +188,48 @@ pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
 ///
 /// p and its even derivatives are odd in u, the odd derivatives even (bit for bit); at u = ±0
 /// the even derivatives are exactly 0, as for the odd function p. `jet[0]` is bit-identical to
-/// [`p_of_u`] and `jet[1]` to the slope of [`p_and_slope`]. With p = g q, q(u) = u/(1 − u)²,
-/// the derivatives dᵏg/dtᵏ (k = 2, 3, 4) come from their own build-time Chebyshev series
-/// (`build_support/elastica_table.rs`), summed at the same t of the same sub-interval and scaled
-/// by (dt/du)ᵏ, and are combined with the closed-form derivatives of q by Leibniz' rule.
-/// Relative accuracy against the direct solution: ≈ 1e-10 in d²p/du², ≈ 1e-9 in d³p/du³,
-/// ≈ 1e-8 in d⁴p/du⁴ (the higher series are fitted independently of g's 10-term series, so they
-/// are not exactly its derivatives; they differ from them by no more than that).
+/// [`p_of_u`] and `jet[1]` to the slope of [`p_and_slope`].
+///
+/// With p = g q, q(u) = u/(1 − u)², the derivatives dᵏg/dtᵏ (k = 2, 3, 4) come from their own
+/// build-time Chebyshev series (`build_support/elastica_table.rs`), summed at the same t of the
+/// same sub-interval and scaled by (dt/du)ᵏ. Leibniz' rule with the closed form
+/// q⁽ᵐ⁾ = m! (m + u)/v^(m+2), v = 1 − u, collapses to
+/// p⁽ⁿ⁾ = n! [(n + u) Aₙ − Bₙ] / v^(n+2), with Eₖ = vᵏ g⁽ᵏ⁾(u)/k!, Aₙ = Σ_{k≤n} Eₖ and
+/// Bₙ = Σ_{k≤n} k Eₖ.
+///
+/// Relative accuracy against the direct solution, dense grid on |u| ≤ 0.95: ≈ 1e-10 in dp/du,
+/// ≈ 1e-9 in d²p/du² and d³p/du³, ≈ 1e-8 in d⁴p/du⁴ (the higher series are fitted
+/// independently of g's 10-term series, so they are not exactly its derivatives; they differ
+/// from them by no more than that).
 #[inline(always)]
 pub fn p_jet(u: f64) -> Result<[f64; 5], PhysicsError> {
     let a = check_u(u)?;
     let (i, t, dt_du) = locate(a);
-    let [g, g1, g2, g3, g4, _] = clenshaw_lanes(&JET_CHEB[i], t);
-    // dᵏg/duᵏ = dᵏg/dtᵏ (dt/du)ᵏ (t is affine in u on the sub-interval)
-    let s2 = dt_du * dt_du;
-    let g1 = g1 * dt_du;
-    let g2 = g2 * s2;
-    let g3 = g3 * (s2 * dt_du);
-    let g4 = g4 * (s2 * s2);
-    let q = 1.0 - a;
+    let g = clenshaw(&G_CHEB[i], t);
+    let g1 = clenshaw(&DG_CHEB[i], t);
+    let [g2, g3, g4] = clenshaw_lanes(&DJET_CHEB[i], t);
+    let q = 1.0 - a; // v
     let q2 = q * q;
     let p = g * a / q2; // same rounding as p_of_u
-    let dp = (g1 * a * q + g * (1.0 + a)) / (q2 * q); // same rounding as p_and_slope
-    // q(u) = u/(1 − u)² = v⁻² − v⁻¹ with v = 1 − u, so q⁽ʲ⁾ = j! (j + u) / v^(j+2)
+    let dg = g1 * dt_du;
+    let dp = (dg * a * q + g * (1.0 + a)) / (q2 * q); // same rounding as p_and_slope
+    // Eₖ = vᵏ dᵏg/duᵏ / k! = (v dt/du)ᵏ dᵏg/dtᵏ / k!
+    let s = dt_du * q;
+    let s2 = s * s;
+    let e1 = g1 * s;
+    let e2 = g2 * (0.5 * s2);
+    let e3 = g3 * (s2 * s * (1.0 / 6.0));
+    let e4 = g4 * (s2 * s2 * (1.0 / 24.0));
+    let a2 = g + e1 + e2;
+    let a3 = a2 + e3;
+    let b2 = e1 + 2.0 * e2;
+    let b3 = b2 + 3.0 * e3;
     let r = 1.0 / q;
-    let r2 = r * r;
-    let q0 = a * r2;
-    let q1 = (1.0 + a) * (r2 * r);
-    let qq2 = 2.0 * (2.0 + a) * (r2 * r2);
-    let q3 = 6.0 * (3.0 + a) * (r2 * r2 * r);
-    let q4 = 24.0 * (4.0 + a) * (r2 * r2 * r2);
-    // Leibniz: p⁽ⁿ⁾ = Σ C(n, k) g⁽ᵏ⁾ q⁽ⁿ⁻ᵏ⁾
-    let d2 = g2 * q0 + 2.0 * g1 * q1 + g * qq2;
-    let d3 = g3 * q0 + 3.0 * (g2 * q1 + g1 * qq2) + g * q3;
-    let d4 = g4 * q0 + 4.0 * (g3 * q1 + g1 * q3) + 6.0 * g2 * qq2 + g * q4;
-    // odd extension: p⁽ʲ⁾(−u) = (−1)^(j+1) p⁽ʲ⁾(u); even orders vanish at u = 0
+    let r4 = (r * r) * (r * r);
+    let d2 = ((2.0 + a) * a2 - b2) * (2.0 * r4);
+    let d3 = ((3.0 + a) * a3 - b3) * (6.0 * r4 * r);
+    let d4 = ((4.0 + a) * (a3 + e4) - (b3 + 4.0 * e4)) * (24.0 * r4 * (r * r));
+    // odd extension: p⁽ʲ⁾(−u) = (−1)^(j+1) p⁽ʲ⁾(u); the even orders vanish at u = 0
     let sign = if a > 0.0 { 1.0f64.copysign(u) } else { 0.0 };
     Ok([p.copysign(u), dp, d2 * sign, d3, d4 * sign])
 }

@@ -216,12 +216,12 @@ impl SpringJet for Suspension {
     ///
     /// Same range checks and errors as [`SpringForce::spring_force`] (`OutOfRange` beyond
     /// [`Suspension::x_limit`], `Invalid` for NaN); `jet[0]` is bit-identical to `spring_force(x)`
-    /// and `jet[1]` to the slope of [`Suspension::spring_force_and_slope`]. k and its even
-    /// derivatives are odd in x, the odd derivatives even, bit for bit. At x = ±0 the even
-    /// derivatives are 0; for the rational fit this is the mean of its one-sided values, as its
-    /// odd extension sign(u) p_fit(|u|) has a jump in d²k/dx² (and d⁴k/dx⁴) at x = 0.
-    /// `Invalid` if a derivative overflows (only for absurdly small L).
-    #[inline]
+    /// and `jet[1]` equals the slope of [`Suspension::spring_force_and_slope`] to the last bit
+    /// or two. k and its even derivatives are odd in x, the odd derivatives even, bit for bit.
+    /// At x = ±0 the even derivatives are 0; for the rational fit this is the mean of its
+    /// one-sided values, as its odd extension sign(u) p_fit(|u|) has a jump in d²k/dx² (and
+    /// d⁴k/dx⁴) at x = 0. `Invalid` if a derivative overflows (only for absurdly small L).
+    #[inline(always)]
     fn spring_jet(&self, x: f64) -> Result<[f64; 5], PhysicsError> {
         let u = self.checked_u(x)?;
         let [p, p1, p2, p3, p4] = match self.model {
@@ -235,23 +235,23 @@ impl SpringJet for Suspension {
             }
             StiffnessModel::Linear => [3.0 * u, 3.0, 0.0, 0.0, 0.0],
         };
+        // (n_series L)⁻ʲ by powers of one reciprocal: jet[1] may differ from the slope of
+        // spring_force_and_slope (a division) in the last bit
         let scale = self.force_scale();
-        let nl = self.n_series as f64 * self.l;
-        let r = 1.0 / nl;
-        let r2 = r * r;
-        let jet = [
-            scale * p,
-            scale * p1 / nl, // same rounding as spring_force_and_slope
-            scale * p2 * r2,
-            scale * p3 * (r2 * r),
-            scale * p4 * (r2 * r2),
-        ];
-        match jet.iter().find(|v| !v.is_finite()) {
-            None => Ok(jet),
-            Some(&value) => Err(PhysicsError::Invalid {
+        let r = 1.0 / (self.n_series as f64 * self.l);
+        let c1 = scale * r;
+        let c2 = c1 * r;
+        let c3 = c2 * r;
+        let jet = [scale * p, c1 * p1, c2 * p2, c3 * p3, (c3 * r) * p4];
+        // one test for all five: 0 v is ±0 for finite v, NaN for ±∞ and NaN
+        let probe = jet.iter().fold(0.0, |acc, v| acc + 0.0 * v);
+        if probe == 0.0 {
+            Ok(jet)
+        } else {
+            Err(PhysicsError::Invalid {
                 what: "k_NF derivative",
-                value,
-            }),
+                value: jet.into_iter().find(|v| !v.is_finite()).unwrap_or(probe),
+            })
         }
     }
 }
@@ -397,7 +397,11 @@ mod tests {
                     s.spring_force(x).unwrap().to_bits(),
                     "{model:?} x={x}"
                 );
-                assert_eq!((jet[0], jet[1]), s.spring_force_and_slope(x).unwrap());
+                let (f, df) = s.spring_force_and_slope(x).unwrap();
+                assert!(
+                    jet[0] == f && (jet[1] - df).abs() <= 4e-16 * df.abs(),
+                    "{model:?} x={x}"
+                );
                 let m = s.spring_jet(-x).unwrap();
                 assert_eq!(
                     m,
