@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The test job: set up, check formatting and lints, run the Rust tests, build both FMUs and
-# drive them with fmpy (pytest).
+# The test job: set up, check formatting and lints, build both FMUs, run the Rust tests (physics,
+# FMI layer, C-ABI fuzzing of both FMUs, threads, rust-fmi's schema reader), drive the FMUs with
+# fmpy (pytest), check memory under valgrind, and fuzz the profile parser and the FMU-state
+# decoder for a short while (fuzz/run.sh 3600 runs them longer).
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup.sh
@@ -9,3 +11,5 @@ cargo clippy --release --workspace --all-targets --quiet -- -D warnings
 ./build_fmu.sh
 cargo test --release --workspace --quiet
 .venv/bin/python -m pytest tests -q
+scripts/memcheck.sh
+fuzz/run.sh 20

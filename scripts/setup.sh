@@ -10,8 +10,8 @@ if ! command -v cargo >/dev/null; then
   exit 1
 fi
 
-# libclang-dev: bindgen in the fmi crate; valgrind: the memory check.
-DEBIAN_PACKAGES=(libclang-dev valgrind)
+# libclang-dev: bindgen in the fmi crate; valgrind: the memory check; g++: libFuzzer (fuzz/).
+DEBIAN_PACKAGES=(libclang-dev valgrind g++)
 missing=()
 for pkg in "${DEBIAN_PACKAGES[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")

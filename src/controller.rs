@@ -494,8 +494,9 @@ impl Model for Controller {
         }
         let source = r.i32("reference")?;
         self.set_integer(vr::reference, source)?;
-        let profile = r.str("profile")?;
-        self.set_string(vr::profile, profile)?;
+        // As saved: a profile is checked against the crank as a whole when initialization ends
+        // (below, for a state saved after it), not against the θ0 it was first set with.
+        self.parameters.profile = r.str("profile")?.to_string();
         let compensation = r.bool("sampled_data_compensation")?;
         self.set_boolean(vr::sampled_data_compensation, compensation)?;
         for vr in [vr::x, vr::v, vr::x_ref_in, vr::v_ref_in, vr::a_ref_in] {

@@ -31,12 +31,27 @@ struct Mechanism {
 
 impl Mechanism {
     fn build(p: &MechanismParameters) -> Result<Self, PhysicsError> {
-        Ok(Mechanism {
+        let mechanism = Mechanism {
             suspension: p.suspension()?,
             crank: p.crank()?,
             m: p.m,
             c: p.c,
-        })
+        };
+        // Forces, stresses and their derivatives must stay finite over the model's whole range
+        // (each parameter may be fine alone and their product still overflow).
+        let edge = mechanism.suspension.x_limit();
+        let finite = mechanism.suspension.stress(edge).is_ok_and(f64::is_finite)
+            && mechanism.suspension.spring_jet(edge).is_ok_and(|j| j.iter().all(|v| v.is_finite()))
+            && (mechanism.suspension.linear_stiffness() / p.m).is_finite();
+        if !finite {
+            return Err(PhysicsError::Breaks {
+                what: "E",
+                value: p.e,
+                rule: "k_NF, sigma and their derivatives finite over the model's range (E, I, L, h, m together)",
+                limit: f64::MAX,
+            });
+        }
+        Ok(mechanism)
     }
 
     fn outputs(&self, y: &Vector2<f64>) -> Result<Outputs, PhysicsError> {

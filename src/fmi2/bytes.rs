@@ -90,9 +90,13 @@ impl<'a> Reader<'a> {
             ))),
         }
     }
+    /// An optional Real: a flag, then the value (exactly 0.0 when absent, so bytes round-trip).
     pub fn opt_f64(&mut self, what: &str) -> Result<Option<f64>, ModelError> {
         let some = self.bool(what)?;
         let x = self.f64(what)?;
+        if !some && x.to_bits() != 0 {
+            return Err(ModelError(format!("FMU state holds a value for the absent {what}")));
+        }
         Ok(some.then_some(x))
     }
     pub fn str(&mut self, what: &str) -> Result<&'a str, ModelError> {

@@ -475,6 +475,17 @@ impl<M: Model> Instance<M> {
         let time = r.finite("time")?;
         let stop_time = r.opt_f64("stop time")?;
         let tolerance = r.opt_f64("tolerance")?;
+        // The same rules as fmi2SetupExperiment's.
+        if let Some(stop) = stop_time
+            && !stop.is_finite()
+        {
+            return Err(ModelError(format!("FMU state holds the stop time {stop}")));
+        }
+        if let Some(tol) = tolerance
+            && !(tol.is_finite() && tol > 0.0 && tol < 1.0)
+        {
+            return Err(ModelError(format!("FMU state holds the tolerance {tol}")));
+        }
         let mut model = M::new();
         model.load(&mut r)?;
         r.finished()?;
