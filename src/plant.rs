@@ -41,7 +41,10 @@ impl Mechanism {
         // (each parameter may be fine alone and their product still overflow).
         let edge = mechanism.suspension.x_limit();
         let finite = mechanism.suspension.stress(edge).is_ok_and(f64::is_finite)
-            && mechanism.suspension.spring_jet(edge).is_ok_and(|j| j.iter().all(|v| v.is_finite()))
+            && mechanism
+                .suspension
+                .spring_jet(edge)
+                .is_ok_and(|j| j.iter().all(|v| v.is_finite()))
             && (mechanism.suspension.linear_stiffness() / p.m).is_finite();
         if !finite {
             return Err(PhysicsError::Breaks {

@@ -95,7 +95,9 @@ impl<'a> Reader<'a> {
         let some = self.bool(what)?;
         let x = self.f64(what)?;
         if !some && x.to_bits() != 0 {
-            return Err(ModelError(format!("FMU state holds a value for the absent {what}")));
+            return Err(ModelError(format!(
+                "FMU state holds a value for the absent {what}"
+            )));
         }
         Ok(some.then_some(x))
     }
