@@ -6,7 +6,7 @@
 use crate::control::law::{Command, ExternalReference, Gains, Law, LawState, Limits};
 use crate::control::profile::{Profile, Reference};
 use crate::fmi2::bytes::{Reader, Writer};
-use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, Variable, variables};
+use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, variables};
 use crate::mechanism::MechanismParameters;
 use crate::physics::slider_crank::SliderCrank;
 use crate::physics::suspension::Suspension;
@@ -219,20 +219,12 @@ impl Controller {
 }
 
 impl Model for Controller {
-    const MODEL_IDENTIFIER: &'static str = interface::MODEL_IDENTIFIER;
-    const GUID: &'static str = interface::GUID;
-    const VARIABLES: &'static [Variable] = interface::VARIABLES;
-    const VR_INDEX: &'static [u16] = interface::VR_INDEX;
-    const LOG_CATEGORIES: &'static [&'static str] = interface::LOG_CATEGORIES;
-    const DEFAULT_TOLERANCE: f64 = interface::DEFAULT_TOLERANCE;
+    crate::model_interface!(interface);
 
     fn new() -> Self {
         use crate::fmi2::Start;
         let table = interface::VARIABLES;
-        let real = |name| match variables::start_of(table, name) {
-            Start::Real(x) => x,
-            other => panic!("start of '{name}' is {other:?}"),
-        };
+        let real = |name| variables::start_real(table, name);
         let source = match variables::start_of(table, "reference") {
             Start::Integer(2) => ReferenceSource::External,
             _ => ReferenceSource::Profile,

@@ -3,7 +3,8 @@
 //! they are set by variable name and their defaults are read from the model description.
 
 use crate::fmi2::bytes::{Reader, Writer};
-use crate::fmi2::{ModelError, Start, Variable, variables};
+use crate::fmi2::variables::{start_integer as integer, start_real as real};
+use crate::fmi2::{ModelError, Variable};
 use crate::physics::PhysicsError;
 use crate::physics::slider_crank::SliderCrank;
 use crate::physics::suspension::{StiffnessModel, Suspension};
@@ -39,20 +40,6 @@ pub struct MechanismParameters {
 const REALS: [&str; 9] = ["m", "c", "E", "I", "L", "h", "r", "l", "theta0"];
 /// The Integer parameters, in the order an FMU state holds them.
 const INTEGERS: [&str; 3] = ["n_series", "n_parallel", "stiffness_model"];
-
-fn real(table: &'static [Variable], name: &str) -> f64 {
-    match variables::start_of(table, name) {
-        Start::Real(x) => x,
-        other => panic!("start of '{name}' is {other:?}, not a Real"),
-    }
-}
-
-fn integer(table: &'static [Variable], name: &str) -> i32 {
-    match variables::start_of(table, name) {
-        Start::Integer(x) => x,
-        other => panic!("start of '{name}' is {other:?}, not an Integer"),
-    }
-}
 
 impl MechanismParameters {
     /// The start values of a model description that declares the mechanism's parameters.

@@ -4,7 +4,7 @@
 //! that turns the shuttle's travel x into the crank angle θ.
 
 use crate::fmi2::bytes::{Reader, Writer};
-use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, Variable, variables};
+use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, variables};
 use crate::mechanism::MechanismParameters;
 use crate::ode::taylor::Oscillator;
 use crate::ode::{StopReason, TaylorOscillator, Tolerance, Work};
@@ -207,19 +207,11 @@ impl Plant {
 }
 
 impl Model for Plant {
-    const MODEL_IDENTIFIER: &'static str = interface::MODEL_IDENTIFIER;
-    const GUID: &'static str = interface::GUID;
-    const VARIABLES: &'static [Variable] = interface::VARIABLES;
-    const VR_INDEX: &'static [u16] = interface::VR_INDEX;
-    const LOG_CATEGORIES: &'static [&'static str] = interface::LOG_CATEGORIES;
-    const DEFAULT_TOLERANCE: f64 = interface::DEFAULT_TOLERANCE;
+    crate::model_interface!(interface);
 
     fn new() -> Self {
         let table = interface::VARIABLES;
-        let start = |name| match variables::start_of(table, name) {
-            crate::fmi2::Start::Real(x) => x,
-            other => panic!("start of '{name}' is {other:?}"),
-        };
+        let start = |name| variables::start_real(table, name);
         let (x0, v0) = (start("x0"), start("v0"));
         Plant {
             parameters: MechanismParameters::defaults(table),

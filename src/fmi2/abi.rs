@@ -252,173 +252,102 @@ pub unsafe fn simple<M: Model>(
     unsafe { with::<M>(c, function, call) }
 }
 
+/// The common path of every `fmi2GetXxx`: checks the arrays, then `read` fills them.
+///
 /// # Safety
-/// FMI pointer contract for `fmi2GetReal`.
-pub unsafe fn get_real<M: Model>(
+/// FMI pointer contract: `vr` and `value` NULL or `n` elements long.
+pub unsafe fn get_values<M: Model, T>(
     c: fmi2Component,
+    f: &'static str,
     vr: *const fmi2ValueReference,
     n: usize,
-    value: *mut fmi2Real,
+    value: *mut T,
+    read: impl FnOnce(&mut Instance<M>, &[fmi2ValueReference], &mut [T]) -> Status,
 ) -> fmi2Status {
-    let f = "fmi2GetReal";
     // SAFETY: by contract.
     unsafe {
         with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
-            (Some(vr), Some(value)) => inst.get_real(vr, value),
+            (Some(vr), Some(value)) => read(inst, vr, value),
             _ => null_argument(inst, f, "vr or value"),
         })
     }
 }
 
+/// The common path of every `fmi2SetXxx`: checks the arrays, then `write` applies them.
+///
 /// # Safety
-/// FMI pointer contract for `fmi2SetReal`.
-pub unsafe fn set_real<M: Model>(
+/// FMI pointer contract: `vr` and `value` NULL or `n` elements long.
+pub unsafe fn set_values<M: Model, T>(
     c: fmi2Component,
+    f: &'static str,
     vr: *const fmi2ValueReference,
     n: usize,
-    value: *const fmi2Real,
+    value: *const T,
+    write: impl FnOnce(&mut Instance<M>, &[fmi2ValueReference], &[T]) -> Status,
 ) -> fmi2Status {
-    let f = "fmi2SetReal";
     // SAFETY: by contract.
     unsafe {
         with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
-            (Some(vr), Some(value)) => inst.set_real(vr, value),
+            (Some(vr), Some(value)) => write(inst, vr, value),
             _ => null_argument(inst, f, "vr or value"),
         })
     }
 }
 
-/// # Safety
-/// FMI pointer contract for `fmi2GetInteger`.
-pub unsafe fn get_integer<M: Model>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut fmi2Integer,
-) -> fmi2Status {
-    let f = "fmi2GetInteger";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
-            (Some(vr), Some(value)) => inst.get_integer(vr, value),
-            _ => null_argument(inst, f, "vr or value"),
-        })
+/// `fmi2GetBoolean` through the instance's `bool`s.
+pub fn get_booleans<M: Model>(
+    inst: &mut Instance<M>,
+    vr: &[fmi2ValueReference],
+    out: &mut [fmi2Boolean],
+) -> Status {
+    let mut flags = vec![false; vr.len()];
+    let status = inst.get_boolean(vr, &mut flags);
+    for (o, b) in out.iter_mut().zip(flags) {
+        *o = b as fmi2Boolean;
+    }
+    status
+}
+
+/// `fmi2SetBoolean` through the instance's `bool`s.
+pub fn set_booleans<M: Model>(
+    inst: &mut Instance<M>,
+    vr: &[fmi2ValueReference],
+    values: &[fmi2Boolean],
+) -> Status {
+    let flags: Vec<bool> = values.iter().map(|&b| b != 0).collect();
+    inst.set_boolean(vr, &flags)
+}
+
+/// `fmi2GetString`: the pointers stay valid until the next call.
+pub fn get_strings<M: Model>(
+    inst: &mut Instance<M>,
+    vr: &[fmi2ValueReference],
+    out: &mut [fmi2String],
+) -> Status {
+    match inst.get_string(vr) {
+        Ok(ptrs) => {
+            out.copy_from_slice(&ptrs);
+            Status::Ok
+        }
+        Err(status) => status,
     }
 }
 
-/// # Safety
-/// FMI pointer contract for `fmi2SetInteger`.
-pub unsafe fn set_integer<M: Model>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const fmi2Integer,
-) -> fmi2Status {
-    let f = "fmi2SetInteger";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
-            (Some(vr), Some(value)) => inst.set_integer(vr, value),
-            _ => null_argument(inst, f, "vr or value"),
-        })
+/// `fmi2SetString` from the master's C strings (which the FMI contract makes NUL-terminated).
+pub fn set_strings<M: Model>(
+    inst: &mut Instance<M>,
+    vr: &[fmi2ValueReference],
+    values: &[fmi2String],
+) -> Status {
+    let mut texts = Vec::with_capacity(values.len());
+    for &p in values {
+        // SAFETY: the master passes NULL or NUL-terminated strings (FMI 2.0 §2.1.7).
+        match unsafe { text(p) } {
+            Some(s) => texts.push(s),
+            None => return inst.error("fmi2SetString: a value is NULL or not UTF-8"),
+        }
     }
-}
-
-/// # Safety
-/// FMI pointer contract for `fmi2GetBoolean`.
-pub unsafe fn get_boolean<M: Model>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut fmi2Boolean,
-) -> fmi2Status {
-    let f = "fmi2GetBoolean";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
-            (Some(vr), Some(value)) => {
-                let mut flags = vec![false; n];
-                let status = inst.get_boolean(vr, &mut flags);
-                for (out, b) in value.iter_mut().zip(flags) {
-                    *out = b as fmi2Boolean;
-                }
-                status
-            }
-            _ => null_argument(inst, f, "vr or value"),
-        })
-    }
-}
-
-/// # Safety
-/// FMI pointer contract for `fmi2SetBoolean`.
-pub unsafe fn set_boolean<M: Model>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const fmi2Boolean,
-) -> fmi2Status {
-    let f = "fmi2SetBoolean";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
-            (Some(vr), Some(value)) => {
-                let flags: Vec<bool> = value.iter().map(|&b| b != 0).collect();
-                inst.set_boolean(vr, &flags)
-            }
-            _ => null_argument(inst, f, "vr or value"),
-        })
-    }
-}
-
-/// # Safety
-/// FMI pointer contract for `fmi2GetString`.
-pub unsafe fn get_string<M: Model>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *mut fmi2String,
-) -> fmi2Status {
-    let f = "fmi2GetString";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| match (slice(vr, n), slice_mut(value, n)) {
-            (Some(vr), Some(value)) => match inst.get_string(vr) {
-                Ok(ptrs) => {
-                    value.copy_from_slice(&ptrs);
-                    Status::Ok
-                }
-                Err(status) => status,
-            },
-            _ => null_argument(inst, f, "vr or value"),
-        })
-    }
-}
-
-/// # Safety
-/// FMI pointer contract for `fmi2SetString`.
-pub unsafe fn set_string<M: Model>(
-    c: fmi2Component,
-    vr: *const fmi2ValueReference,
-    n: usize,
-    value: *const fmi2String,
-) -> fmi2Status {
-    let f = "fmi2SetString";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| match (slice(vr, n), slice(value, n)) {
-            (Some(vr), Some(value)) => {
-                let mut texts = Vec::with_capacity(n);
-                for &p in value {
-                    match text(p) {
-                        Some(s) => texts.push(s),
-                        None => return inst.error(&format!("{f}: a value is NULL or not UTF-8")),
-                    }
-                }
-                inst.set_string(vr, &texts)
-            }
-            _ => null_argument(inst, f, "vr or value"),
-        })
-    }
+    inst.set_string(vr, &texts)
 }
 
 /// # Safety
@@ -638,17 +567,19 @@ fn status_kind(s: fmi2StatusKind) -> Option<StatusKind> {
     .find_map(|(code, kind)| (code == s).then_some(kind))
 }
 
-/// `fmi2GetRealStatus` and `fmi2GetBooleanStatus` (the kinds that have an answer) and the other
-/// status functions (which have none).
+/// `fmi2GetRealStatus` and `fmi2GetBooleanStatus` (the kinds that have an answer): `read` asks
+/// the instance, `convert` writes its answer as the C type.
 ///
 /// # Safety
 /// `c` as for every function; `value` NULL or writable.
-pub unsafe fn get_real_status<M: Model>(
+pub unsafe fn get_status<M: Model, T, U>(
     c: fmi2Component,
+    f: &'static str,
     s: fmi2StatusKind,
-    value: *mut fmi2Real,
+    value: *mut U,
+    read: impl FnOnce(&Instance<M>, StatusKind) -> Result<T, Status>,
+    convert: impl FnOnce(T) -> U,
 ) -> fmi2Status {
-    let f = "fmi2GetRealStatus";
     // SAFETY: by contract.
     unsafe {
         with::<M>(c, f, |inst| {
@@ -658,37 +589,9 @@ pub unsafe fn get_real_status<M: Model>(
             let Some(out) = value.as_mut() else {
                 return null_argument(inst, f, "value");
             };
-            match inst.real_status(kind) {
+            match read(inst, kind) {
                 Ok(x) => {
-                    *out = x;
-                    Status::Ok
-                }
-                Err(status) => status,
-            }
-        })
-    }
-}
-
-/// # Safety
-/// `c` as for every function; `value` NULL or writable.
-pub unsafe fn get_boolean_status<M: Model>(
-    c: fmi2Component,
-    s: fmi2StatusKind,
-    value: *mut fmi2Boolean,
-) -> fmi2Status {
-    let f = "fmi2GetBooleanStatus";
-    // SAFETY: by contract.
-    unsafe {
-        with::<M>(c, f, |inst| {
-            let Some(kind) = status_kind(s) else {
-                return inst.error(&format!("{f}: unknown fmi2StatusKind {s}"));
-            };
-            let Some(out) = value.as_mut() else {
-                return null_argument(inst, f, "value");
-            };
-            match inst.boolean_status(kind) {
-                Ok(b) => {
-                    *out = b as fmi2Boolean;
+                    *out = convert(x);
                     Status::Ok
                 }
                 Err(status) => status,
@@ -726,7 +629,7 @@ macro_rules! export_fmi2 {
         }
         const _: $ty = Some($name);
     };
-    (@values $name:ident, $ty:ident, $func:ident, $vt:ty) => {
+    (@values $name:ident, $ty:ident, $path:ident, $vt:ty, $adapter:expr) => {
         /// # Safety
         /// FMI 2.0 contract.
         #[unsafe(no_mangle)]
@@ -736,7 +639,7 @@ macro_rules! export_fmi2 {
             n: usize,
             value: $vt,
         ) -> fmi2Status {
-            unsafe { abi::$func::<M>(c, vr, n, value) }
+            unsafe { abi::$path::<M, _>(c, stringify!($name), vr, n, value, $adapter) }
         }
         const _: $ty = Some($name);
     };
@@ -745,6 +648,7 @@ macro_rules! export_fmi2 {
         mod fmi2_entry_points {
             use super::*;
             use $crate::fmi2::abi;
+            use $crate::fmi2::instance::Instance;
             use $crate::fmi2::state::Call;
             use $crate::fmi::fmi2::binding::*;
             use std::ffi::c_char;
@@ -819,14 +723,14 @@ macro_rules! export_fmi2 {
             $crate::export_fmi2!(@simple fmi2Terminate, fmi2TerminateTYPE, terminate);
             $crate::export_fmi2!(@simple fmi2Reset, fmi2ResetTYPE, reset);
 
-            $crate::export_fmi2!(@values fmi2GetReal, fmi2GetRealTYPE, get_real, *mut fmi2Real);
-            $crate::export_fmi2!(@values fmi2SetReal, fmi2SetRealTYPE, set_real, *const fmi2Real);
-            $crate::export_fmi2!(@values fmi2GetInteger, fmi2GetIntegerTYPE, get_integer, *mut fmi2Integer);
-            $crate::export_fmi2!(@values fmi2SetInteger, fmi2SetIntegerTYPE, set_integer, *const fmi2Integer);
-            $crate::export_fmi2!(@values fmi2GetBoolean, fmi2GetBooleanTYPE, get_boolean, *mut fmi2Boolean);
-            $crate::export_fmi2!(@values fmi2SetBoolean, fmi2SetBooleanTYPE, set_boolean, *const fmi2Boolean);
-            $crate::export_fmi2!(@values fmi2GetString, fmi2GetStringTYPE, get_string, *mut fmi2String);
-            $crate::export_fmi2!(@values fmi2SetString, fmi2SetStringTYPE, set_string, *const fmi2String);
+            $crate::export_fmi2!(@values fmi2GetReal, fmi2GetRealTYPE, get_values, *mut fmi2Real, Instance::<M>::get_real);
+            $crate::export_fmi2!(@values fmi2SetReal, fmi2SetRealTYPE, set_values, *const fmi2Real, Instance::<M>::set_real);
+            $crate::export_fmi2!(@values fmi2GetInteger, fmi2GetIntegerTYPE, get_values, *mut fmi2Integer, Instance::<M>::get_integer);
+            $crate::export_fmi2!(@values fmi2SetInteger, fmi2SetIntegerTYPE, set_values, *const fmi2Integer, Instance::<M>::set_integer);
+            $crate::export_fmi2!(@values fmi2GetBoolean, fmi2GetBooleanTYPE, get_values, *mut fmi2Boolean, abi::get_booleans::<M>);
+            $crate::export_fmi2!(@values fmi2SetBoolean, fmi2SetBooleanTYPE, set_values, *const fmi2Boolean, abi::set_booleans::<M>);
+            $crate::export_fmi2!(@values fmi2GetString, fmi2GetStringTYPE, get_values, *mut fmi2String, abi::get_strings::<M>);
+            $crate::export_fmi2!(@values fmi2SetString, fmi2SetStringTYPE, set_values, *const fmi2String, abi::set_strings::<M>);
 
             /// # Safety
             /// FMI 2.0 contract.
@@ -967,7 +871,7 @@ macro_rules! export_fmi2 {
             /// FMI 2.0 contract.
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, s: fmi2StatusKind, v: *mut fmi2Real) -> fmi2Status {
-                unsafe { abi::get_real_status::<M>(c, s, v) }
+                unsafe { abi::get_status::<M, _, _>(c, "fmi2GetRealStatus", s, v, Instance::<M>::real_status, |x| x) }
             }
             const _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
 
@@ -983,7 +887,11 @@ macro_rules! export_fmi2 {
             /// FMI 2.0 contract.
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetBooleanStatus(c: fmi2Component, s: fmi2StatusKind, v: *mut fmi2Boolean) -> fmi2Status {
-                unsafe { abi::get_boolean_status::<M>(c, s, v) }
+                unsafe {
+                    abi::get_status::<M, _, _>(c, "fmi2GetBooleanStatus", s, v, Instance::<M>::boolean_status, |b| {
+                        b as fmi2Boolean
+                    })
+                }
             }
             const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
 

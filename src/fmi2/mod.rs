@@ -18,6 +18,21 @@ pub use variables::{Causality, Initial, Kind, Start, ValueReference, Variability
 
 use std::fmt;
 
+/// The [`Model`] constants a model takes from its generated interface module (the model
+/// description's identifier, GUID, variables, value-reference index, log categories and
+/// default tolerance): `crate::model_interface!(interface);` inside `impl Model for …`.
+#[macro_export]
+macro_rules! model_interface {
+    ($interface:ident) => {
+        const MODEL_IDENTIFIER: &'static str = $interface::MODEL_IDENTIFIER;
+        const GUID: &'static str = $interface::GUID;
+        const VARIABLES: &'static [$crate::fmi2::Variable] = $interface::VARIABLES;
+        const VR_INDEX: &'static [u16] = $interface::VR_INDEX;
+        const LOG_CATEGORIES: &'static [&'static str] = $interface::LOG_CATEGORIES;
+        const DEFAULT_TOLERANCE: f64 = $interface::DEFAULT_TOLERANCE;
+    };
+}
+
 /// A refused request or a failed computation, with the message that the log line carries.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelError(pub String);

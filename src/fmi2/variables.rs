@@ -132,6 +132,22 @@ pub fn find_indexed(
     table.get(i.checked_sub(1)?)
 }
 
+/// The Real start value of `name` (see [`start_of`]).
+pub fn start_real(table: &'static [Variable], name: &str) -> f64 {
+    match start_of(table, name) {
+        Start::Real(x) => x,
+        other => panic!("start of '{name}' is {other:?}, not a Real"),
+    }
+}
+
+/// The Integer (or Enumeration) start value of `name` (see [`start_of`]).
+pub fn start_integer(table: &'static [Variable], name: &str) -> i32 {
+    match start_of(table, name) {
+        Start::Integer(x) => x,
+        other => panic!("start of '{name}' is {other:?}, not an Integer"),
+    }
+}
+
 /// The start value of `name`, which the model description must declare (used to build defaults,
 /// so the XML stays the only place a default is written).
 pub fn start_of(table: &'static [Variable], name: &str) -> Start {
