@@ -10,28 +10,9 @@ use fmi::fmi2::schema::{
 use std::collections::HashMap;
 use xml::reader::{EventReader, XmlEvent};
 
-/// The base type of a scalar variable, as the master sets it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    Real,
-    Integer,
-    /// Set through the Integer functions; also accepts an item name.
-    Enumeration,
-    Boolean,
-    String,
-}
-
-impl Kind {
-    pub fn name(self) -> &'static str {
-        match self {
-            Kind::Real => "Real",
-            Kind::Integer => "Integer",
-            Kind::Enumeration => "Enumeration",
-            Kind::Boolean => "Boolean",
-            Kind::String => "String",
-        }
-    }
-}
+/// The base type of a scalar variable (an Enumeration is set through the Integer functions and
+/// here also accepts an item name): the FMI layer's own type.
+pub use compliant_fmu::fmi2::Kind;
 
 /// The causality, reduced to what the master needs to know.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

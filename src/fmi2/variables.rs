@@ -24,14 +24,20 @@ impl Kind {
         }
     }
 
-    /// Name of the function family (`fmi2GetReal` ... `fmi2SetString`).
-    pub fn family_name(self) -> &'static str {
-        match self.family() {
+    /// The type's name in the model description.
+    pub fn name(self) -> &'static str {
+        match self {
             Kind::Real => "Real",
-            Kind::Integer | Kind::Enumeration => "Integer",
+            Kind::Integer => "Integer",
+            Kind::Enumeration => "Enumeration",
             Kind::Boolean => "Boolean",
             Kind::String => "String",
         }
+    }
+
+    /// Name of the function family (`fmi2GetReal` ... `fmi2SetString`).
+    pub fn family_name(self) -> &'static str {
+        self.family().name()
     }
 }
 
