@@ -9,8 +9,8 @@
 #   scripts/bench.sh --only init,dostep,loop,scipy,fmpy,walltime   a subset
 set -euo pipefail
 cd "$(dirname "$0")/.."
+scripts/setup.sh
 PY=.venv/bin/python
-[ -x "$PY" ] || PY=python3
 ./build_fmu.sh
 stamp=$(mktemp)
 trap 'rm -f "$stamp"' EXIT

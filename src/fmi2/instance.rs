@@ -105,8 +105,11 @@ impl<M: Model> Instance<M> {
         self.error(&message)
     }
 
+    #[inline]
     fn check(&self, call: Call, function: &str) -> Result<(), Status> {
-        self.logger.log(Level::Ok, function);
+        if self.logger.wants(Level::Ok) {
+            self.logger.log(Level::Ok, function);
+        }
         if call.allowed_in(self.state) {
             Ok(())
         } else {

@@ -209,7 +209,8 @@ impl TaylorOscillator {
             } else {
                 (SAFETY * inverse_sixth_root(norm)).clamp(SHRINK_MIN, GROW_MAX)
             };
-            if !(norm <= 1.0 && y_new.iter().all(|v| v.is_finite())) {
+            // A non-finite state makes the norm NaN or infinite: rejected here too.
+            if norm.is_nan() || norm > 1.0 {
                 work.rejected += 1;
                 h = h_try * factor.min(1.0);
                 continue;
