@@ -46,21 +46,17 @@ def case_plots(r: Result, outdir: str | pathlib.Path, sigma_ult: float, margin_d
     p, c = r.plant, r.controller
     paths = []
 
-    fig, ax = plt.subplots(figsize=(8, 4.2))
-    ax.plot(t, c["theta_ref"] * DEG, color="tab:orange", lw=2.5, label="reference θ_ref")
-    ax.plot(t, p["theta"] * DEG, color="k", lw=1.0, ls="--", label="plant θ")
-    ax.set(xlabel="time [µs]", ylabel="crank angle θ [deg]", title=f"{r.name}: crank angle, reference vs actual")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best")
-    paths.append(_save(fig, out / "crank.png"))
+    def reference_vs_actual(ref, actual, scale, symbol, ylabel, what, file):
+        fig, ax = plt.subplots(figsize=(8, 4.2))
+        ax.plot(t, ref * scale, color="tab:orange", lw=2.5, label=f"reference {symbol}_ref")
+        ax.plot(t, actual * scale, color="k", lw=1.0, ls="--", label=f"plant {symbol}")
+        ax.set(xlabel="time [µs]", ylabel=ylabel, title=f"{r.name}: {what}, reference vs actual")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best")
+        paths.append(_save(fig, out / file))
 
-    fig, ax = plt.subplots(figsize=(8, 4.2))
-    ax.plot(t, c["x_ref"] * US, color="tab:orange", lw=2.5, label="reference x_ref")
-    ax.plot(t, p["x"] * US, color="k", lw=1.0, ls="--", label="plant x")
-    ax.set(xlabel="time [µs]", ylabel="shuttle displacement x [µm]", title=f"{r.name}: shuttle position, reference vs actual")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best")
-    paths.append(_save(fig, out / "shuttle.png"))
+    reference_vs_actual(c["theta_ref"], p["theta"], DEG, "θ", "crank angle θ [deg]", "crank angle", "crank.png")
+    reference_vs_actual(c["x_ref"], p["x"], US, "x", "shuttle displacement x [µm]", "shuttle position", "shuttle.png")
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     _shade_near_dead_centres(a1, r, margin_deg)
