@@ -4,7 +4,10 @@
 //! as many short ones). A right-hand side may refuse a state (a stiffness model out of range): the
 //! step is then shrunk until the refusal is localized.
 
-use super::{StopReason, Stopped, Tolerance, Work, error_norm};
+use super::{
+    Refusal, Stepper, StopReason, Stopped, Tolerance, Work, error_norm, full_growth_below,
+    step_factor,
+};
 use nalgebra::SVector;
 
 /// Dormand & Prince (1980), "A family of embedded Runge–Kutta formulae": nodes, stage weights,
@@ -60,12 +63,6 @@ pub struct DormandPrince<const N: usize> {
     pub max_steps: usize,
 }
 
-const SAFETY: f64 = 0.9;
-const GROW_MAX: f64 = 5.0;
-const SHRINK_MIN: f64 = 0.2;
-/// A refused stage shrinks the step by this factor.
-const SHRINK_REFUSED: f64 = 0.25;
-
 impl<const N: usize> DormandPrince<N> {
     pub fn new(tolerance: Tolerance<N>, h_initial: f64) -> Self {
         DormandPrince {
@@ -86,30 +83,24 @@ impl<const N: usize> DormandPrince<N> {
         work: &mut Work,
     ) -> Result<SVector<f64, N>, Stopped<N, E>> {
         use tableau::*;
-        let span = t1 - t0;
-        let h_min = span * 1e-10;
-        let (mut t, mut y) = (t0, y0);
+        let mut y = y0;
         let stop = |t: f64, y: SVector<f64, N>, reason| Stopped { t, y, reason };
         work.evaluations += 1;
-        let mut k1 = match f(t, &y) {
+        let mut k1 = match f(t0, &y) {
             Ok(k) => k,
-            Err(e) => return Err(stop(t, y, StopReason::Refused(e))),
+            Err(e) => return Err(stop(t0, y, StopReason::Refused(e))),
         };
-        let mut h = if self.h_next > 0.0 {
+        let h0 = if self.h_next > 0.0 {
             self.h_next
         } else {
             self.h_initial
         };
-        let mut steps = 0;
+        let mut s = Stepper::new(t0, t1, h0, self.max_steps);
         loop {
-            if steps >= self.max_steps {
-                return Err(stop(t, y, StopReason::TooManySteps(steps)));
-            }
-            steps += 1;
-            let remaining = t1 - t;
-            // Land on t1 exactly, and avoid leaving a sliver of a step.
-            let last = h >= remaining * (1.0 - 1e-12) || h * 1.01 >= remaining;
-            let h_try = if last { remaining } else { h };
+            let Some((h_try, last)) = s.next() else {
+                return Err(stop(s.t, y, StopReason::TooManySteps(s.steps)));
+            };
+            let t = s.t;
             let stages = (|| -> Result<_, E> {
                 let k2 = f(t + C[0] * h_try, &(y + k1 * (h_try * A2[0])))?;
                 let k3 = f(t + C[1] * h_try, &(y + (k1 * A3[0] + k2 * A3[1]) * h_try))?;
@@ -135,38 +126,30 @@ impl<const N: usize> DormandPrince<N> {
                 Ok((y_new, k7, err)) => {
                     work.evaluations += 6;
                     let norm = error_norm(&self.tolerance, &y, &y_new, &err);
-                    let factor = if norm == 0.0 {
-                        GROW_MAX
+                    let factor = if norm <= full_growth_below(5) {
+                        step_factor(f64::INFINITY)
                     } else {
-                        (SAFETY * norm.powf(-0.2)).clamp(SHRINK_MIN, GROW_MAX)
+                        step_factor(norm.powf(-0.2))
                     };
                     if norm <= 1.0 && y_new.iter().all(|v| v.is_finite()) {
                         work.accepted += 1;
-                        t = if last { t1 } else { t + h_try };
                         y = y_new;
                         k1 = k7;
-                        // Remember the controller's proposal, not a step clipped to land on t1.
-                        h = if last {
-                            h.max(h_try * factor)
-                        } else {
-                            h_try * factor
-                        };
-                        if last {
-                            self.h_next = h;
+                        if s.accept(h_try, last, factor) {
+                            self.h_next = s.h;
                             return Ok(y);
                         }
                     } else {
                         work.rejected += 1;
-                        h = h_try * factor.min(1.0);
+                        s.reject(h_try, factor);
                     }
                 }
                 Err(e) => {
                     work.rejected += 1;
-                    if h_try <= h_min {
-                        self.h_next = h_try;
-                        return Err(stop(t, y, StopReason::Refused(e)));
+                    if let Refusal::GiveUp = s.refuse(h_try) {
+                        self.h_next = s.h;
+                        return Err(stop(s.t, y, StopReason::Refused(e)));
                     }
-                    h = (h_try * SHRINK_REFUSED).max(h_min);
                 }
             }
         }

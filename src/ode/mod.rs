@@ -48,6 +48,106 @@ pub struct Work {
     pub evaluations: usize,
 }
 
+const SAFETY: f64 = 0.9;
+const GROW_MAX: f64 = 5.0;
+const SHRINK_MIN: f64 = 0.2;
+/// A refused state shrinks the step by this factor.
+const SHRINK_REFUSED: f64 = 0.25;
+
+/// The step-size change the controller proposes from `root` = norm^(−1/q) of a method whose
+/// error goes as h^q: a safety margin, bounded growth and shrinkage.
+#[inline]
+fn step_factor(root: f64) -> f64 {
+    (SAFETY * root).clamp(SHRINK_MIN, GROW_MAX)
+}
+
+/// The smallest norm for which the proposal is not simply the largest growth, for a method
+/// whose error goes as h^q (below it the root need not be computed).
+#[inline]
+fn full_growth_below(q: i32) -> f64 {
+    (SAFETY / GROW_MAX).powi(q)
+}
+
+/// The bookkeeping both integrators share over one call: the time reached, the step to try
+/// (landing on the end time exactly, without leaving a sliver), the controller's proposal
+/// (kept across calls, not shrunk by a step clipped to land), the shrinking that localizes a
+/// refused state, and the step budget.
+#[derive(Debug, Clone, Copy)]
+struct Stepper {
+    /// Time reached [s].
+    t: f64,
+    t1: f64,
+    /// The controller's proposal [s].
+    h: f64,
+    h_min: f64,
+    steps: usize,
+    max_steps: usize,
+}
+
+/// What to do after a refused state.
+enum Refusal {
+    /// Try again with a shorter step.
+    Retry,
+    /// The step is as short as it gets: stop at `t`.
+    GiveUp,
+}
+
+impl Stepper {
+    fn new(t0: f64, t1: f64, h: f64, max_steps: usize) -> Self {
+        Stepper {
+            t: t0,
+            t1,
+            h,
+            h_min: (t1 - t0) * 1e-10,
+            steps: 0,
+            max_steps,
+        }
+    }
+
+    /// The next step to try and whether it lands on t1; `None` when the budget is spent.
+    #[inline]
+    fn next(&mut self) -> Option<(f64, bool)> {
+        if self.steps >= self.max_steps {
+            return None;
+        }
+        self.steps += 1;
+        let remaining = self.t1 - self.t;
+        let last = self.h * 1.01 >= remaining;
+        Some((if last { remaining } else { self.h }, last))
+    }
+
+    /// Takes an accepted step of `h_try` with the controller's `factor`; true once at t1.
+    #[inline]
+    fn accept(&mut self, h_try: f64, last: bool, factor: f64) -> bool {
+        if last {
+            self.t = self.t1;
+            self.h = self.h.max(h_try * factor);
+        } else {
+            self.t += h_try;
+            self.h = h_try * factor;
+        }
+        last
+    }
+
+    /// A step the error control rejected.
+    #[inline]
+    fn reject(&mut self, h_try: f64, factor: f64) {
+        self.h = h_try * factor.min(1.0);
+    }
+
+    /// A step whose state the model refused.
+    #[inline]
+    fn refuse(&mut self, h_try: f64) -> Refusal {
+        if h_try <= self.h_min {
+            self.h = h_try;
+            Refusal::GiveUp
+        } else {
+            self.h = (h_try * SHRINK_REFUSED).max(self.h_min);
+            Refusal::Retry
+        }
+    }
+}
+
 /// Norm of an error estimate `err` scaled by the tolerance (RMS over the components).
 pub fn error_norm<const N: usize>(
     tolerance: &Tolerance<N>,

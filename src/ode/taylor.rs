@@ -20,7 +20,9 @@
 //! that refuses the end point (a stiffness model out of range) shrinks the step until the
 //! refusal is localized, as in [`DormandPrince`](super::DormandPrince).
 
-use super::{StopReason, Stopped, Tolerance, Work};
+use super::{
+    Refusal, Stepper, StopReason, Stopped, Tolerance, Work, full_growth_below, step_factor,
+};
 use nalgebra::Vector2;
 
 /// k(x) and its first four derivatives with respect to x, [k, k', k'', k''', k''''].
@@ -28,12 +30,6 @@ pub type Jet = [f64; 5];
 
 /// Degree of the Taylor polynomial used for the solution.
 const DEGREE: usize = 7;
-
-const SAFETY: f64 = 0.9;
-const GROW_MAX: f64 = 5.0;
-const SHRINK_MIN: f64 = 0.2;
-/// A refused end point shrinks the step by this factor.
-const SHRINK_REFUSED: f64 = 0.25;
 
 /// The oscillator's constant coefficients over one call.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,9 +168,7 @@ impl TaylorOscillator {
         t1: f64,
         work: &mut Work,
     ) -> Result<Vector2<f64>, Stopped<2, E>> {
-        let span = t1 - t0;
-        let h_min = span * 1e-10;
-        let (mut t, mut y) = (t0, y0);
+        let mut y = y0;
         let stop = |t: f64, y: Vector2<f64>, reason| Stopped { t, y, reason };
         let mut j0 = match self.last_jet {
             Some((x, j)) if x == y[0] => j,
@@ -182,66 +176,54 @@ impl TaylorOscillator {
                 work.evaluations += 1;
                 match jet(y[0]) {
                     Ok(j) => j,
-                    Err(e) => return Err(stop(t, y, StopReason::Refused(e))),
+                    Err(e) => return Err(stop(t0, y, StopReason::Refused(e))),
                 }
             }
         };
-        let mut h = if self.h_next > 0.0 {
+        let h0 = if self.h_next > 0.0 {
             self.h_next
         } else {
             self.h_initial
         };
+        let mut s = Stepper::new(t0, t1, h0, self.max_steps);
         let omega = self.tolerance.absolute[1] / self.tolerance.absolute[0];
-        let mut steps = 0;
         loop {
-            if steps >= self.max_steps {
-                return Err(stop(t, y, StopReason::TooManySteps(steps)));
-            }
-            steps += 1;
-            let remaining = t1 - t;
-            let last = h * 1.01 >= remaining;
-            let h_try = if last { remaining } else { h };
+            let Some((h_try, last)) = s.next() else {
+                return Err(stop(s.t, y, StopReason::TooManySteps(s.steps)));
+            };
             let a = oscillator.coefficients(y[0], y[1], &j0);
             let (y_new, err) = advance(&a, h_try, omega);
             let norm = oscillator_norm(&self.tolerance, &y, &y_new, &err);
-            let factor = if norm <= (SAFETY / GROW_MAX).powi(6) {
-                GROW_MAX
+            let factor = if norm <= full_growth_below(6) {
+                step_factor(f64::INFINITY)
             } else {
-                (SAFETY * inverse_sixth_root(norm)).clamp(SHRINK_MIN, GROW_MAX)
+                step_factor(inverse_sixth_root(norm))
             };
             // A non-finite state makes the norm NaN or infinite: rejected here too.
             if norm.is_nan() || norm > 1.0 {
                 work.rejected += 1;
-                h = h_try * factor.min(1.0);
+                s.reject(h_try, factor);
                 continue;
             }
             work.evaluations += 1;
             match jet(y_new[0]) {
                 Ok(j1) => {
                     work.accepted += 1;
-                    t = if last { t1 } else { t + h_try };
                     y = y_new;
                     j0 = j1;
-                    // Remember the controller's proposal, not a step clipped to land on t1.
-                    h = if last {
-                        h.max(h_try * factor)
-                    } else {
-                        h_try * factor
-                    };
-                    if last {
-                        self.h_next = h;
+                    if s.accept(h_try, last, factor) {
+                        self.h_next = s.h;
                         self.last_jet = Some((y[0], j0));
                         return Ok(y);
                     }
                 }
                 Err(e) => {
                     work.rejected += 1;
-                    if h_try <= h_min {
-                        self.h_next = h_try;
+                    if let Refusal::GiveUp = s.refuse(h_try) {
+                        self.h_next = s.h;
                         self.last_jet = Some((y[0], j0));
-                        return Err(stop(t, y, StopReason::Refused(e)));
+                        return Err(stop(s.t, y, StopReason::Refused(e)));
                     }
-                    h = (h_try * SHRINK_REFUSED).max(h_min);
                 }
             }
         }
