@@ -32,6 +32,10 @@
 //! the Rust library, and the shared library and the Rust library agree on every deserialized
 //! byte string.
 
+mod common;
+
+use common::load;
+
 use compliant_fmu::controller::Controller;
 use compliant_fmu::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Boolean, fmi2Byte, fmi2CallbackFunctions, fmi2Component,
@@ -43,64 +47,13 @@ use compliant_fmu::fmi2::{Causality, Kind, Model, ModelError, Start, Variability
 use compliant_fmu::plant::Plant;
 use std::collections::VecDeque;
 use std::ffi::{CStr, CString, c_char};
-use std::path::{Path, PathBuf};
+
 use std::ptr::{null, null_mut};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant};
 
 // ---------------------------------------------------------------------------------------------
 // Loading the shared libraries.
-
-fn library_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("FMU_LIB_DIR") {
-        return dir.into();
-    }
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target"));
-    target.join("release")
-}
-
-fn newest_source(dir: &Path) -> Option<(SystemTime, PathBuf)> {
-    let mut newest: Option<(SystemTime, PathBuf)> = None;
-    for entry in std::fs::read_dir(dir).ok()?.flatten() {
-        let path = entry.path();
-        let found = if path.is_dir() {
-            newest_source(&path)
-        } else {
-            entry.metadata().ok()?.modified().ok().map(|t| (t, path))
-        };
-        if let Some(f) = found
-            && newest.as_ref().is_none_or(|n| f.0 > n.0)
-        {
-            newest = Some(f);
-        }
-    }
-    newest
-}
-
-fn load(crate_name: &str) -> Fmi2Binding {
-    let path = library_dir().join(format!("lib{crate_name}.so"));
-    assert!(
-        path.is_file(),
-        "{} is missing: build the FMUs first (./build_fmu.sh, or cargo build --release --workspace)",
-        path.display()
-    );
-    let built = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    if let (Some(built), Some((changed, file))) = (built, newest_source(&src))
-        && changed > built
-    {
-        eprintln!(
-            "warning: {} is older than {}: rebuild the FMUs (./build_fmu.sh) to test the current code",
-            path.display(),
-            file.display()
-        );
-    }
-    // SAFETY: loading one of this product's FMU libraries, whose initializers are plain Rust.
-    unsafe { Fmi2Binding::new(&path) }
-        .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))
-}
 
 // ---------------------------------------------------------------------------------------------
 // The generator: xorshift64*, seeded.

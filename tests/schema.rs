@@ -12,6 +12,8 @@
 //! - The seed corpus of the state fuzzer (`fuzz/corpus/state/`) still decodes; regenerate it with
 //!   `REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed`.
 
+mod common;
+
 use compliant_fmu::controller::{self, Controller};
 use compliant_fmu::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Byte, fmi2Component, fmi2FMUstate, fmi2Status,
@@ -27,7 +29,7 @@ use compliant_fmu::fmi2::state::State;
 use compliant_fmu::fmi2::{Causality, Initial, Kind, Model, Start, Variability, Variable};
 use compliant_fmu::plant::{self, Plant};
 use std::ffi::CString;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::ptr::{null, null_mut};
 use std::str::FromStr;
 
@@ -195,25 +197,6 @@ fn rust_fmi_reads_both_model_descriptions_as_the_generated_tables() {
 
 // ---------------------------------------------------------------------------------------------
 // FMU states through the C ABI.
-
-fn library(crate_name: &str) -> Fmi2Binding {
-    let dir = match std::env::var_os("FMU_LIB_DIR") {
-        Some(d) => PathBuf::from(d),
-        None => std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root().join("target"))
-            .join("release"),
-    };
-    let path = dir.join(format!("lib{crate_name}.so"));
-    assert!(
-        path.is_file(),
-        "{} is missing: build the FMUs first (./build_fmu.sh, or cargo build --release --workspace)",
-        path.display()
-    );
-    // SAFETY: loading one of this product's FMU libraries, whose initializers are plain Rust.
-    unsafe { Fmi2Binding::new(&path) }
-        .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))
-}
 
 fn ok(status: fmi2Status, what: &str) {
     assert!(
@@ -451,7 +434,7 @@ fn assert_same(subject: &Subject, want: &[Vec<u64>], got: &[Vec<u64>], how: &str
 #[test]
 fn a_serialized_state_restores_in_an_instance_created_later() {
     for subject in [&PLANT, &CONTROLLER] {
-        let lib = library(subject.crate_name);
+        let lib = common::load(subject.crate_name);
         let (bytes, time, want) = original(&lib, subject);
         // The original instance is gone; the heap has moved on.
         let clutter: Vec<Vec<u8>> = (0..64).map(|n| vec![n as u8; 100 + 37 * n]).collect();
@@ -487,7 +470,7 @@ fn child_process_continues_from_a_state_file() {
         .chunks_exact((data.len() - 13 - n) / 8 / AFTER)
         .map(|c| c.to_vec())
         .collect();
-    let lib = library(subject.crate_name);
+    let lib = common::load(subject.crate_name);
     let fmu = Fmu::new(&lib, subject, "child");
     let got = continued(&fmu, bytes, time);
     assert_same(subject, &want, &got, "in another process");
@@ -497,7 +480,7 @@ fn child_process_continues_from_a_state_file() {
 fn a_serialized_state_restores_in_another_process() {
     let exe = std::env::current_exe().expect("the test binary");
     for (code, subject) in [(0u8, &PLANT), (1, &CONTROLLER)] {
-        let lib = library(subject.crate_name);
+        let lib = common::load(subject.crate_name);
         let (bytes, time, want) = original(&lib, subject);
         let mut data = vec![code];
         data.extend_from_slice(&time.to_le_bytes());

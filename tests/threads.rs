@@ -9,6 +9,8 @@
 //! The pairs differ (damping, stiffness model, gains), so instances that shared anything would
 //! show it.
 
+mod common;
+
 use compliant_fmu::controller::Controller;
 use compliant_fmu::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Component, fmi2Status, fmi2ValueReference,
@@ -16,7 +18,7 @@ use compliant_fmu::fmi::fmi2::binding::{
 use compliant_fmu::fmi2::{Model, Variable};
 use compliant_fmu::plant::Plant;
 use std::ffi::CString;
-use std::path::{Path, PathBuf};
+
 use std::ptr::null;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Barrier, Mutex};
@@ -42,25 +44,6 @@ const CONTROLLER_OUTPUTS: [&str; 8] = [
 ];
 const WIDTH: usize = PLANT_OUTPUTS.len() + CONTROLLER_OUTPUTS.len();
 
-fn library(crate_name: &str) -> Fmi2Binding {
-    let dir = match std::env::var_os("FMU_LIB_DIR") {
-        Some(d) => PathBuf::from(d),
-        None => std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target"))
-            .join("release"),
-    };
-    let path = dir.join(format!("lib{crate_name}.so"));
-    assert!(
-        path.is_file(),
-        "{} is missing: build the FMUs first (./build_fmu.sh, or cargo build --release --workspace)",
-        path.display()
-    );
-    // SAFETY: loading one of this product's FMU libraries, whose initializers are plain Rust.
-    unsafe { Fmi2Binding::new(&path) }
-        .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))
-}
-
 fn vr(table: &[Variable], name: &str) -> fmi2ValueReference {
     table
         .iter()
@@ -84,8 +67,8 @@ impl Libraries {
         let p = Plant::VARIABLES;
         let c = Controller::VARIABLES;
         Libraries {
-            plant: library("compliant_mechanism"),
-            controller: library("feedback_linearizing_controller"),
+            plant: common::load("compliant_mechanism"),
+            controller: common::load("feedback_linearizing_controller"),
             plant_guid: CString::new(Plant::GUID).expect("GUID"),
             controller_guid: CString::new(Controller::GUID).expect("GUID"),
             plant_out: PLANT_OUTPUTS.iter().map(|n| vr(p, n)).collect(),
