@@ -101,10 +101,6 @@ impl<M: Model> Instance<M> {
         Status::Error
     }
 
-    fn refuse(&self, message: String) -> Status {
-        self.error(&message)
-    }
-
     #[inline]
     fn check(&self, call: Call, function: &str) -> Result<(), Status> {
         if self.logger.wants(Level::Ok) {
@@ -113,7 +109,7 @@ impl<M: Model> Instance<M> {
         if call.allowed_in(self.state) {
             Ok(())
         } else {
-            Err(self.refuse(format!("{function}: not allowed in state {}", self.state)))
+            Err(self.error(&format!("{function}: not allowed in state {}", self.state)))
         }
     }
 
@@ -122,7 +118,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check(call, function) {
             return s;
         }
-        self.refuse(format!(
+        self.error(&format!(
             "{function}: not supported by {}",
             M::MODEL_IDENTIFIER
         ))
@@ -138,7 +134,7 @@ impl<M: Model> Instance<M> {
             return Status::Ok;
         }
         if let Some(bad) = categories.iter().find(|c| !M::LOG_CATEGORIES.contains(c)) {
-            return self.refuse(format!(
+            return self.error(&format!(
                 "{f}: unknown log category '{bad}' (declared: {})",
                 M::LOG_CATEGORIES.join(", ")
             ));
@@ -162,15 +158,15 @@ impl<M: Model> Instance<M> {
         if let Some(tol) = tolerance
             && !(tol.is_finite() && tol > 0.0 && tol < 1.0)
         {
-            return self.refuse(format!("{f}: tolerance = {tol} must be in (0, 1)"));
+            return self.error(&format!("{f}: tolerance = {tol} must be in (0, 1)"));
         }
         if !start_time.is_finite() {
-            return self.refuse(format!("{f}: startTime = {start_time} is not finite"));
+            return self.error(&format!("{f}: startTime = {start_time} is not finite"));
         }
         if let Some(stop) = stop_time
             && !(stop.is_finite() && stop >= start_time)
         {
-            return self.refuse(format!(
+            return self.error(&format!(
                 "{f}: stopTime = {stop} is before startTime = {start_time}"
             ));
         }
@@ -194,7 +190,7 @@ impl<M: Model> Instance<M> {
                 self.state = State::InitializationMode;
                 Status::Ok
             }
-            Err(e) => self.refuse(format!("{f}: {e}")),
+            Err(e) => self.error(&format!("{f}: {e}")),
         }
     }
 
@@ -209,7 +205,7 @@ impl<M: Model> Instance<M> {
                 Status::Ok
             }
             // The instance stays in initialization mode so the master can correct the values.
-            Err(e) => self.refuse(format!("{f}: {e}")),
+            Err(e) => self.error(&format!("{f}: {e}")),
         }
     }
 
@@ -243,12 +239,12 @@ impl<M: Model> Instance<M> {
     ) -> Result<&'static Variable, Status> {
         match variables::find_indexed(M::VARIABLES, M::VR_INDEX, vr) {
             Some(v) if v.kind.family() == family => Ok(v),
-            Some(v) => Err(self.refuse(format!(
+            Some(v) => Err(self.error(&format!(
                 "{function}: value reference {vr} is '{}', a {} variable",
                 v.name,
                 v.kind.family_name()
             ))),
-            None => Err(self.refuse(format!("{function}: unknown value reference {vr}"))),
+            None => Err(self.error(&format!("{function}: unknown value reference {vr}"))),
         }
     }
 
@@ -280,16 +276,16 @@ impl<M: Model> Instance<M> {
                 Err(s) => return s,
             };
             if let Some(why) = var.refuse_set(phase) {
-                return self.refuse(format!("{function}: cannot set '{}' now: {why}", var.name));
+                return self.error(&format!("{function}: cannot set '{}' now: {why}", var.name));
             }
             if !valid(&value) {
-                return self.refuse(format!(
+                return self.error(&format!(
                     "{function}: '{}' = {value:?} refused: not a finite number; it keeps its value",
                     var.name
                 ));
             }
             if let Err(e) = apply(&mut self.model, vr, value) {
-                return self.refuse(format!(
+                return self.error(&format!(
                     "{function}: '{}' = {value:?} refused: {e}",
                     var.name
                 ));
@@ -316,7 +312,7 @@ impl<M: Model> Instance<M> {
             };
             match read(&mut self.model, vr) {
                 Ok(x) => *value = x,
-                Err(e) => return self.refuse(format!("{function}: '{}': {e}", var.name)),
+                Err(e) => return self.error(&format!("{function}: '{}': {e}", var.name)),
             }
         }
         Status::Ok
@@ -386,7 +382,7 @@ impl<M: Model> Instance<M> {
                 Ok(s) => {
                     texts.push(std::ffi::CString::new(s.replace('\0', "")).unwrap_or_default())
                 }
-                Err(e) => return Err(self.refuse(format!("{f}: '{}': {e}", var.name))),
+                Err(e) => return Err(self.error(&format!("{f}: '{}': {e}", var.name))),
             }
         }
         self.strings = texts;
@@ -399,13 +395,13 @@ impl<M: Model> Instance<M> {
             return s;
         }
         if !(h.is_finite() && h > 0.0) {
-            return self.refuse(format!(
+            return self.error(&format!(
                 "{f}: communicationStepSize = {h} must be positive and finite"
             ));
         }
         let slack = TIME_TOLERANCE * self.time.abs().max(h);
         if !t.is_finite() || (t - self.time).abs() > slack {
-            return self.refuse(format!(
+            return self.error(&format!(
                 "{f}: currentCommunicationPoint = {t:e} s, but the FMU is at t = {:e} s",
                 self.time
             ));
@@ -413,7 +409,7 @@ impl<M: Model> Instance<M> {
         if let Some(stop) = self.stop_time
             && t + h > stop + TIME_TOLERANCE * stop.abs().max(h)
         {
-            return self.refuse(format!(
+            return self.error(&format!(
                 "{f}: a step to {:e} s passes stopTime = {stop:e} s",
                 t + h
             ));
@@ -442,9 +438,9 @@ impl<M: Model> Instance<M> {
             }
             Err(StepError::Error(message)) => {
                 self.state = State::Error;
-                self.refuse(format!("{f}: step from {t:e} s failed: {message}"))
+                self.error(&format!("{f}: step from {t:e} s failed: {message}"))
             }
-            Err(StepError::Refused(message)) => self.refuse(format!(
+            Err(StepError::Refused(message)) => self.error(&format!(
                 "{f}: step from {t:e} s refused: {message}; nothing changed"
             )),
         }
@@ -515,7 +511,7 @@ impl<M: Model> Instance<M> {
                 self.model = saved.model;
                 Status::Ok
             }
-            Err(e) => self.refuse(format!("{function}: {e}; the instance keeps its state")),
+            Err(e) => self.error(&format!("{function}: {e}; the instance keeps its state")),
         }
     }
 
@@ -532,7 +528,7 @@ impl<M: Model> Instance<M> {
         }
         match Self::decode(bytes) {
             Ok(_) => Status::Ok,
-            Err(e) => self.refuse(format!("{function}: {e}")),
+            Err(e) => self.error(&format!("{function}: {e}")),
         }
     }
 
@@ -546,7 +542,7 @@ impl<M: Model> Instance<M> {
         self.check(Call::GetStatus, f)?;
         match kind {
             StatusKind::LastSuccessfulTime => Ok(self.time),
-            other => Err(self.refuse(format!("{f}: {other:?} is not a Real status"))),
+            other => Err(self.error(&format!("{f}: {other:?} is not a Real status"))),
         }
     }
 
@@ -556,7 +552,7 @@ impl<M: Model> Instance<M> {
         match kind {
             // The slave never asks the master to end the simulation.
             StatusKind::Terminated => Ok(false),
-            other => Err(self.refuse(format!("{f}: {other:?} is not a Boolean status"))),
+            other => Err(self.error(&format!("{f}: {other:?} is not a Boolean status"))),
         }
     }
 
@@ -566,7 +562,7 @@ impl<M: Model> Instance<M> {
         if let Err(s) = self.check(Call::GetStatus, function) {
             return s;
         }
-        self.refuse(format!(
+        self.error(&format!(
             "{function}: {kind:?} is not available: this slave steps synchronously and never returns fmi2Pending"
         ))
     }
