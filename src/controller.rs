@@ -210,7 +210,8 @@ impl Controller {
             vr::a_ref_in => &mut self.inputs.external.a,
             _ => return false,
         };
-        if *slot != value {
+        // Bitwise, so that -0.0 replaces 0.0 and a saved state restores exactly.
+        if slot.to_bits() != value.to_bits() {
             *slot = value;
             self.outputs = None;
         }

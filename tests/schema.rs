@@ -792,3 +792,38 @@ fn fuzz_found_state_bytes_with_an_impossible_experiment_are_refused() {
         );
     }
 }
+
+/// fuzz/run.sh, target `state`, in CI: a controller state holding -0.0 for an input validates
+/// but saves back with 0.0 there, because setting an input compared the new value with `!=`,
+/// for which -0.0 and 0.0 are the same number. Checked for the inputs of both models.
+#[test]
+fn fuzz_found_negative_zero_inputs_round_trip() {
+    fn check<M: Model>() {
+        let inputs: Vec<_> = M::VARIABLES
+            .iter()
+            .filter(|v| v.kind == Kind::Real && v.causality == Causality::Input)
+            .map(|v| v.vr)
+            .collect();
+        assert!(!inputs.is_empty());
+        let n = inputs.len();
+        let mut i = Instance::<M>::new(logger::<M>());
+        expect_ok(i.enter_initialization_mode(), "enter");
+        expect_ok(i.set_real(&inputs, &vec![0.0; n]), "zeros");
+        expect_ok(i.set_real(&inputs, &vec![-0.0; n]), "negative zeros");
+        let mut read = vec![1.0; n];
+        expect_ok(i.get_real(&inputs, &mut read), "read back");
+        assert!(
+            read.iter().all(|x| x.to_bits() == (-0.0f64).to_bits()),
+            "{read:?}"
+        );
+        let bytes = i.save_state().expect("save");
+        let mut twin = Instance::<M>::new(logger::<M>());
+        assert_eq!(twin.restore_state("test", &bytes), Status::Ok);
+        assert!(
+            twin.save_state().expect("save") == bytes,
+            "-0.0 does not round-trip"
+        );
+    }
+    check::<Plant>();
+    check::<Controller>();
+}
