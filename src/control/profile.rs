@@ -31,7 +31,7 @@
 //! statement := ("rise" | "fall" | "move") duration ("to" | "by") angle [shape]
 //!            | "return" duration [shape]                    (moves back to θ0)
 //!            | ("dwell" | "hold") duration
-//! duration  := number unit,   unit ∈ s | ms | us | µs | ns   (must be > 0)
+//! duration  := number unit,   unit ∈ s | ms | us | µs | ns   (at least 1 ps: MIN_DURATION)
 //! angle     := number unit,   unit ∈ deg | ° | rad
 //!              "to A" is absolute, "by A" is relative to the current angle (may be negative)
 //! shape     := "linear" ["(" blend ")"] | "triangle" ["(" blend ")"]
@@ -72,6 +72,10 @@ use crate::physics::slider_crank::SliderCrank;
 /// Default blend fraction b of the `linear` shape (fraction of the segment spent accelerating, and
 /// again decelerating).
 pub const DEFAULT_LINEAR_BLEND: f64 = 0.1;
+
+/// The shortest segment \[s\]: 1 ps, a thousandth of the shortest step anyone couples these FMUs
+/// with. Below it a move's ω and α (which grow as 1/T and 1/T²) can overflow to infinity.
+pub const MIN_DURATION: f64 = 1e-12;
 
 /// Case I preset (r = 40 µm, l = 160 µm, θ0 = 30°): peak x = 37.72 µm at 88.93284768475533°.
 pub const CASE1: &str = "dwell 5us; \
@@ -276,8 +280,8 @@ impl Profile {
     /// Builds a profile from θ0 \[rad\] and steps.
     ///
     /// Errors: `OutOfRange { what: "theta0" | "theta" }` for an angle not strictly inside (0, π),
-    /// `Invalid { what: "duration" }` for a non-positive or non-finite duration (or a non-finite
-    /// total), `Invalid { what: "blend" }` for a bad linear blend.
+    /// `Invalid { what: "duration" }` for a duration shorter than [`MIN_DURATION`] or not
+    /// finite (or a non-finite total), `Invalid { what: "blend" }` for a bad linear blend.
     pub fn new(theta0: f64, steps: &[Step]) -> Result<Self, PhysicsError> {
         check_angle("theta0", theta0)?;
         let mut profile = Profile {
@@ -305,7 +309,7 @@ impl Profile {
             }
             Step::Hold { duration } => (duration, self.theta_end(), None),
         };
-        if !(duration.is_finite() && duration > 0.0) {
+        if !(duration.is_finite() && duration >= MIN_DURATION) {
             return Err(PhysicsError::Invalid {
                 what: "duration",
                 value: duration,
@@ -743,8 +747,12 @@ impl<'a> Parser<'a> {
             _ => return Err(self.error(Some(unit), EXPECT_TIME_UNIT)),
         };
         let seconds = value * scale;
-        if !(seconds.is_finite() && seconds > 0.0) {
-            return Err(self.error_span(first, unit, "a duration must be positive and finite"));
+        if !(seconds.is_finite() && seconds >= MIN_DURATION) {
+            return Err(self.error_span(
+                first,
+                unit,
+                "a duration must be finite and at least 1 ps",
+            ));
         }
         Ok(seconds)
     }
@@ -1108,6 +1116,20 @@ mod tests {
         assert_eq!(e.token, "0us");
         let e = err("dwell 1e400s");
         assert_eq!(e.token, "1e400s");
+        // shorter than 1 ps (the fuzzer found a move in 2e-211 s: its α overflowed to -inf)
+        let e = err("rise 2222222222e-220ms to 30.5deg");
+        assert_eq!((e.token.as_str(), e.position), ("2222222222e-220ms", 5));
+        assert!(e.message.contains("at least 1 ps"), "{e}");
+        let e = err("dwell 0.999ps");
+        assert_eq!(e.token, "ps");
+        let e = err("rise 0.00099999ns to 60deg");
+        assert_eq!(e.token, "0.00099999ns");
+        // the shortest, steepest move allowed still has finite rates
+        let p = Profile::parse("rise 0.001ns to 179.9deg linear(0.001)", 1e-3).unwrap();
+        for t in [0.0, 1e-15, 5e-13, 1e-12] {
+            let (theta, omega, alpha) = p.theta(t);
+            assert!(theta.is_finite() && omega.is_finite() && alpha.is_finite());
+        }
         let e = err("dwell 10us 5us");
         assert_eq!((e.token.as_str(), e.position), ("5", 11));
         let e = err("rise 10us at 60deg");
