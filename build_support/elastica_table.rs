@@ -23,9 +23,13 @@
 //!   sub-interval itself: the sub-interval then lies in the interior of the fitted window, where
 //!   derivatives of Chebyshev series amplify errors far less (≈ 1e-8 relative in d⁴p/du⁴).
 //!
+//! Every series is written out as the power series in t it sums to (the same polynomial; the
+//! coefficients decay fast enough that nothing cancels), so that the evaluator can sum it by
+//! Estrin's scheme: ⌈log₂ n⌉ dependent multiply-adds instead of Clenshaw's n. That chain is on
+//! the critical path of every integration step of the plant.
+//!
 //! The three higher series (8 terms each) are written interleaved, coefficient k of each side by
-//! side (`DJET_CHEB`), so that the evaluator sums them with one Clenshaw recurrence in lockstep
-//! from one cache-friendly row.
+//! side (`DJET_POLY`), so that the evaluator sums them in lockstep from one cache-friendly row.
 //!
 //! The values at the Chebyshev nodes come from the same exact solver as the library
 //! (`src/physics/elastica/exact.rs`, compiled here a second time), so the solver is written once.
@@ -103,6 +107,56 @@ fn cheb_sum(c: &[f64], t: f64) -> f64 {
         b1 = b0;
     }
     c.first().map_or(0.0, |&c0| c0 + t * b1 - b2)
+}
+
+/// The power-series coefficients m (f(t) = Σ m_j t^j) of the Chebyshev series `c`.
+/// The integer coefficients of T_k are exact in f64 at these degrees; each m_j is summed with
+/// Neumaier's compensation.
+fn cheb_to_power(c: &[f64]) -> Vec<f64> {
+    let n = c.len();
+    // T_k's coefficients by T_{k+1} = 2t T_k − T_{k−1}
+    let mut t: Vec<Vec<f64>> = Vec::with_capacity(n);
+    for k in 0..n {
+        t.push(match k {
+            0 => vec![1.0],
+            1 => vec![0.0, 1.0],
+            _ => (0..=k)
+                .map(|j| {
+                    let up = if j > 0 {
+                        2.0 * t[k - 1].get(j - 1).copied().unwrap_or(0.0)
+                    } else {
+                        0.0
+                    };
+                    up - t[k - 2].get(j).copied().unwrap_or(0.0)
+                })
+                .collect(),
+        });
+    }
+    (0..n)
+        .map(|j| {
+            let (mut sum, mut carry) = (0.0f64, 0.0f64);
+            for (ck, tk) in c.iter().zip(&t) {
+                let x = ck * tk.get(j).copied().unwrap_or(0.0);
+                let s = sum + x;
+                carry += if sum.abs() >= x.abs() {
+                    (sum - s) + x
+                } else {
+                    (x - s) + sum
+                };
+                sum = s;
+            }
+            sum + carry
+        })
+        .collect()
+}
+
+/// The power series of the derivative d/dt of the power series `m` (one term fewer).
+fn power_derivative(m: &[f64]) -> Vec<f64> {
+    m.iter()
+        .enumerate()
+        .skip(1)
+        .map(|(j, mj)| j as f64 * mj)
+        .collect()
 }
 
 /// First-kind Chebyshev node j of n on [−1, 1].
@@ -258,12 +312,12 @@ pub fn table_source() -> io::Result<String> {
             g.push(e.p * (1.0 - u) * (1.0 - u) / u);
             hw.push(e.w / (u * u));
         }
-        let gc = cheb_coefficients(&g);
-        dg_rows.push(cheb_derivative(&gc));
-        g_rows.push(gc);
-        h_rows.push(cheb_coefficients(&hw));
+        let gp = cheb_to_power(&cheb_coefficients(&g));
+        dg_rows.push(power_derivative(&gp));
+        g_rows.push(gp);
+        h_rows.push(cheb_to_power(&cheb_coefficients(&hw)));
         for (rows, series) in high_rows.iter_mut().zip(high_derivative_series(o, k)?) {
-            rows.push(series);
+            rows.push(cheb_to_power(&series));
         }
     }
     let mut out = String::new();
@@ -276,31 +330,32 @@ pub fn table_source() -> io::Result<String> {
     out.push_str(&format!("const TABLE_PER_OCTAVE: usize = {PER_OCTAVE};\n"));
     write_array(
         &mut out,
-        "Chebyshev coefficients of g(u) = p (1 − u)² / u per sub-interval (octave-major).",
-        "G_CHEB",
+        "Power series in the local t ∈ [−1, 1] of g(u) = p (1 − u)² / u per sub-interval \
+         (octave-major), from its Chebyshev interpolant.",
+        "G_POLY",
         &g_rows,
     )?;
     write_array(
         &mut out,
-        "Chebyshev coefficients of dg/dt (t the local variable in [−1, 1]), from G_CHEB.",
-        "DG_CHEB",
+        "Power series of dg/dt, the derivative of G_POLY's.",
+        "DG_POLY",
         &dg_rows,
     )?;
-    // coefficient k of the three higher series side by side, summed by one Clenshaw recurrence
+    // coefficient k of the three higher series side by side, summed in lockstep
     write_lanes(
         &mut out,
         &format!(
-            "Chebyshev coefficients per sub-interval and order k of d²g/dt², d³g/dt³ and \
-             d⁴g/dt⁴ side by side, from the {DERIV_TERMS}-term least-squares series of g on a \
-             window {DERIV_WIDEN} sub-intervals wide."
+            "Power series per sub-interval, coefficient k of d²g/dt², d³g/dt³ and d⁴g/dt⁴ side \
+             by side, from the {DERIV_TERMS}-term least-squares series of g on a window \
+             {DERIV_WIDEN} sub-intervals wide."
         ),
-        "DJET_CHEB",
+        "DJET_POLY",
         &interleave(&high_rows, DERIV_LEN),
     )?;
     write_array(
         &mut out,
-        "Chebyshev coefficients of h(u) = w / u² per sub-interval.",
-        "H_CHEB",
+        "Power series of h(u) = w / u² per sub-interval, from its Chebyshev interpolant.",
+        "H_POLY",
         &h_rows,
     )?;
     Ok(out)

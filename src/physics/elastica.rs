@@ -5,8 +5,9 @@
 //! All quantities are dimensionless: p = P L²/(E I) [1], u = δy/L [1], w = δx/L [1]; the tip
 //! angle φ0 is in radians. p and u are odd in each other, w is even, φ0 is odd.
 //!
-//! The fast evaluator is a piecewise Chebyshev table generated at build time
-//! (`build_support/elastica_table.rs`) from the same exact solver; its relative error against
+//! The fast evaluator is a piecewise Chebyshev interpolant generated at build time
+//! (`build_support/elastica_table.rs`) from the same exact solver, stored as power series in
+//! each sub-interval's local variable and summed by Estrin's scheme; its relative error against
 //! the direct solution is below 1e-9 on |u| ≤ [`U_MAX`] (checked by the tests). The same table
 //! gives the first four derivatives of p(u) for Taylor-series integration ([`p_jet`]).
 
@@ -91,31 +92,35 @@ fn mirror(e: Elastica, negative: bool) -> Elastica {
     }
 }
 
-/// Sum of the Chebyshev series `c` (full-weight c₀) at t ∈ [−1, 1] (Clenshaw).
+/// The power series `m` (Σ m_j t^j) at t ∈ [−1, 1] by Estrin's scheme: neighbours paired as
+/// m_2i + m_2i+1 t, then the pairs paired with t², and so on, so that the sum is ⌈log₂ N⌉
+/// dependent multiply-adds deep (Horner's rule and Clenshaw's recurrence are N deep).
 #[inline(always)]
-fn clenshaw<const N: usize>(c: &[f64; N], t: f64) -> f64 {
-    let t2 = t + t;
-    let (mut b1, mut b2) = (0.0, 0.0);
-    for &ck in c[1..].iter().rev() {
-        let b0 = ck + t2 * b1 - b2;
-        b2 = b1;
-        b1 = b0;
-    }
-    c[0] + t * b1 - b2
+fn estrin<const N: usize>(m: &[f64; N], t: f64) -> f64 {
+    let [sum] = estrin_lanes(&m.map(|c| [c]), t);
+    sum
 }
 
-/// Clenshaw sums at t ∈ [−1, 1] of L Chebyshev series at once, `c[k][l]` being coefficient k of
-/// series l (full-weight c₀); each lane performs exactly the operations of [`clenshaw`].
+/// [`estrin`] of L power series at once, `m[k][l]` being coefficient k of series l; the lanes
+/// perform the same operations side by side. Up to 16 terms. Every `Option` below is decided by
+/// the constant N, so the code compiles to exactly the multiply-adds the terms need.
 #[inline(always)]
-fn clenshaw_lanes<const N: usize, const L: usize>(c: &[[f64; L]; N], t: f64) -> [f64; L] {
-    let t2 = t + t;
-    let (mut b1, mut b2) = ([0.0; L], [0.0; L]);
-    for ck in c[1..].iter().rev() {
-        let b0: [f64; L] = std::array::from_fn(|l| ck[l] + t2 * b1[l] - b2[l]);
-        b2 = b1;
-        b1 = b0;
-    }
-    std::array::from_fn(|l| c[0][l] + t * b1[l] - b2[l])
+fn estrin_lanes<const N: usize, const L: usize>(m: &[[f64; L]; N], t: f64) -> [f64; L] {
+    const { assert!(N >= 1 && N <= 16) };
+    // lo + hi·x lane by lane, or whichever of the two exists
+    let join = |lo: Option<[f64; L]>, hi: Option<[f64; L]>, x: f64| match (lo, hi) {
+        (Some(lo), Some(hi)) => Some(std::array::from_fn(|l| lo[l] + hi[l] * x)),
+        (lo, None) => lo,
+        (None, hi) => hi,
+    };
+    let term = |i: usize| (i < N).then(|| m[i]);
+    let t2 = t * t;
+    let t4 = t2 * t2;
+    let pair = |i: usize| join(term(i), term(i + 1), t);
+    let quad = |i: usize| join(pair(i), pair(i + 2), t2);
+    let oct = |i: usize| join(quad(i), quad(i + 4), t4);
+    let sum = join(oct(0), oct(8), t4 * t4);
+    sum.unwrap_or([0.0; L])
 }
 
 /// Table row, local variable t ∈ [−1, 1] and dt/du for 0 ≤ a ≤ U_MAX.
@@ -163,7 +168,7 @@ fn check_u(u: f64) -> Result<f64, PhysicsError> {
 pub fn p_of_u(u: f64) -> Result<f64, PhysicsError> {
     let a = check_u(u)?;
     let (i, t, _) = locate(a);
-    let g = clenshaw(&G_CHEB[i], t);
+    let g = estrin(&G_POLY[i], t);
     let q = 1.0 - a;
     Ok((g * a / (q * q)).copysign(u))
 }
@@ -173,8 +178,8 @@ pub fn p_of_u(u: f64) -> Result<f64, PhysicsError> {
 pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
     let a = check_u(u)?;
     let (i, t, dt_du) = locate(a);
-    let g = clenshaw(&G_CHEB[i], t);
-    let dg = clenshaw(&DG_CHEB[i], t) * dt_du; // dg/du
+    let g = estrin(&G_POLY[i], t);
+    let dg = estrin(&DG_POLY[i], t) * dt_du; // dg/du
     let q = 1.0 - a;
     let q2 = q * q;
     let p = g * a / q2; // same rounding as p_of_u
@@ -191,7 +196,7 @@ pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
 /// [`p_of_u`] and `jet[1]` to the slope of [`p_and_slope`].
 ///
 /// With p = g q, q(u) = u/(1 − u)², the derivatives dᵏg/dtᵏ (k = 2, 3, 4) come from their own
-/// build-time Chebyshev series (`build_support/elastica_table.rs`), summed at the same t of the
+/// build-time series (`build_support/elastica_table.rs`), summed at the same t of the
 /// same sub-interval and scaled by (dt/du)ᵏ. Leibniz' rule with the closed form
 /// q⁽ᵐ⁾ = m! (m + u)/v^(m+2), v = 1 − u, collapses to
 /// p⁽ⁿ⁾ = n! [(n + u) Aₙ − Bₙ] / v^(n+2), with Eₖ = vᵏ g⁽ᵏ⁾(u)/k!, Aₙ = Σ_{k≤n} Eₖ and
@@ -205,9 +210,9 @@ pub fn p_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
 pub fn p_jet(u: f64) -> Result<[f64; 5], PhysicsError> {
     let a = check_u(u)?;
     let (i, t, dt_du) = locate(a);
-    let g = clenshaw(&G_CHEB[i], t);
-    let g1 = clenshaw(&DG_CHEB[i], t);
-    let [g2, g3, g4] = clenshaw_lanes(&DJET_CHEB[i], t);
+    let g = estrin(&G_POLY[i], t);
+    let g1 = estrin(&DG_POLY[i], t);
+    let [g2, g3, g4] = estrin_lanes(&DJET_POLY[i], t);
     let q = 1.0 - a; // v
     let q2 = q * q;
     let p = g * a / q2; // same rounding as p_of_u
@@ -239,9 +244,9 @@ pub fn p_jet(u: f64) -> Result<[f64; 5], PhysicsError> {
 pub fn p_and_w(u: f64) -> Result<(f64, f64), PhysicsError> {
     let a = check_u(u)?;
     let (i, t, _) = locate(a);
-    let g = clenshaw(&G_CHEB[i], t);
+    let g = estrin(&G_POLY[i], t);
     let q = 1.0 - a;
-    let w = clenshaw(&H_CHEB[i], t) * a * a;
+    let w = estrin(&H_POLY[i], t) * a * a;
     Ok(((g * a / (q * q)).copysign(u), w))
 }
 
@@ -250,7 +255,7 @@ pub fn p_and_w(u: f64) -> Result<(f64, f64), PhysicsError> {
 pub fn w_of_u(u: f64) -> Result<f64, PhysicsError> {
     let a = check_u(u)?;
     let (i, t, _) = locate(a);
-    Ok(clenshaw(&H_CHEB[i], t) * a * a)
+    Ok(estrin(&H_POLY[i], t) * a * a)
 }
 
 #[cfg(test)]
