@@ -49,26 +49,31 @@ impl Oscillator {
     /// K₀ = c₀, K₁ = c₁a₁, K₂ = c₁a₂ + c₂a₁², K₃ = c₁a₃ + 2c₂a₁a₂ + c₃a₁³,
     /// K₄ = c₁a₄ + c₂(2a₁a₃ + a₂²) + 3c₃a₁²a₂ + c₄a₁⁴,
     /// K₅ = c₁a₅ + 2c₂(a₁a₄ + a₂a₃) + 3c₃(a₁²a₃ + a₁a₂²) + 4c₄a₁³a₂ (+ c₅a₁⁵, not known).
+    ///
+    /// Each aₙ₊₂ is written as −ζₙ aₙ₊₁ − wₙ Kₙ with ζₙ = c/(m (n + 2)) and wₙ = 1/(m (n + 1)(n + 2))
+    /// fixed by m and c: Kₙ needs only a₁ … aₙ₊₁ and is ready alongside, so each link of the chain
+    /// a₂ → a₃ → … → a₇ is one multiply and one add (the chain every step waits for).
     #[inline]
     pub fn coefficients(&self, x0: f64, v0: f64, jet: &Jet) -> [f64; DEGREE + 1] {
         let [c0, c1, k2, k3, k4] = *jet;
         let (c2, c3, c4) = (k2 * 0.5, k3 * (1.0 / 6.0), k4 * (1.0 / 24.0));
-        let (inv_m, c) = (1.0 / self.m, self.c);
+        let inv_m = 1.0 / self.m;
+        let zeta = self.c * inv_m;
         let a1 = v0;
         let a1s = a1 * a1;
-        let a2 = (self.f - c * a1 - c0) * inv_m * 0.5;
-        let a3 = (-2.0 * c * a2 - c1 * a1) * inv_m * (1.0 / 6.0);
+        let a2 = (self.f - self.c * a1 - c0) * (0.5 * inv_m);
+        let a3 = -(zeta * (1.0 / 3.0)) * a2 - (inv_m * (1.0 / 6.0)) * (c1 * a1);
         let k_2 = c1 * a2 + c2 * a1s;
-        let a4 = (-3.0 * c * a3 - k_2) * inv_m * (1.0 / 12.0);
+        let a4 = -(zeta * 0.25) * a3 - (inv_m * (1.0 / 12.0)) * k_2;
         let k_3 = c1 * a3 + 2.0 * c2 * a1 * a2 + c3 * a1s * a1;
-        let a5 = (-4.0 * c * a4 - k_3) * inv_m * (1.0 / 20.0);
+        let a5 = -(zeta * 0.2) * a4 - (inv_m * (1.0 / 20.0)) * k_3;
         let k_4 = c1 * a4 + c2 * (2.0 * a1 * a3 + a2 * a2) + 3.0 * c3 * a1s * a2 + c4 * a1s * a1s;
-        let a6 = (-5.0 * c * a5 - k_4) * inv_m * (1.0 / 30.0);
+        let a6 = -(zeta * (1.0 / 6.0)) * a5 - (inv_m * (1.0 / 30.0)) * k_4;
         let k_5 = c1 * a5
             + 2.0 * c2 * (a1 * a4 + a2 * a3)
             + 3.0 * c3 * (a1s * a3 + a1 * a2 * a2)
             + 4.0 * c4 * a1s * a1 * a2;
-        let a7 = (-6.0 * c * a6 - k_5) * inv_m * (1.0 / 42.0);
+        let a7 = -(zeta * (1.0 / 7.0)) * a6 - (inv_m * (1.0 / 42.0)) * k_5;
         [x0, a1, a2, a3, a4, a5, a6, a7]
     }
 }
@@ -79,17 +84,21 @@ impl Oscillator {
 /// polynomials of degree 7 and 6, as in an embedded Runge–Kutta pair), guarded against a₇
 /// passing through zero by ω|a₆|/7 in its place (the size a₇ has for an oscillation of the same
 /// amplitude; at a turning point of a free oscillation a₇ vanishes but a₆ does not).
+///
+/// Both polynomials are summed by Estrin's scheme. The coefficients come out of
+/// [`Oscillator::coefficients`] one after the other, a₇ last, and Estrin's scheme adds the high
+/// ones last: three multiply-adds after a₇ instead of Horner's seven, on the chain that runs
+/// from one step's state to the next.
 fn advance(a: &[f64; DEGREE + 1], h: f64, omega: f64) -> (Vector2<f64>, Vector2<f64>) {
-    let mut x = a[DEGREE];
-    let mut v = DEGREE as f64 * a[DEGREE];
-    for n in (0..DEGREE).rev() {
-        x = x * h + a[n];
-        if n > 0 {
-            v = v * h + n as f64 * a[n];
-        }
-    }
-    let last = a[7].abs() + omega * a[6].abs() / 7.0;
-    let h6 = h.powi(6);
+    let [a0, a1, a2, a3, a4, a5, a6, a7] = *a;
+    let h2 = h * h;
+    let h4 = h2 * h2;
+    let x = (a0 + a1 * h) + (a2 + a3 * h) * h2 + ((a4 + a5 * h) + (a6 + a7 * h) * h2) * h4;
+    let v = (a1 + 2.0 * a2 * h)
+        + (3.0 * a3 + 4.0 * a4 * h) * h2
+        + ((5.0 * a5 + 6.0 * a6 * h) + 7.0 * a7 * h2) * h4;
+    let last = a7.abs() + omega * a6.abs() / 7.0;
+    let h6 = h4 * h2;
     (
         Vector2::new(x, v),
         Vector2::new(last * h6 * h, 7.0 * last * h6),

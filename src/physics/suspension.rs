@@ -120,16 +120,26 @@ impl Suspension {
     }
 
     /// Normalized deflection of one cantilever u = x / (n_series L) [1] at shuttle
-    /// displacement `x` [m].
+    /// displacement `x` [m]. By a reciprocal, which does not wait for x: in the plant's
+    /// integration x → u is on the chain from one step to the next, and a division there would
+    /// add its whole latency.
     #[inline]
     pub fn u_beam(&self, x: f64) -> f64 {
-        x / (self.n_series as f64 * self.l)
+        x * (1.0 / (self.n_series as f64 * self.l))
     }
 
-    /// |x| [m] beyond which the model refuses: u_limit · n_series · L.
-    #[inline]
+    /// |x| [m] beyond which the model refuses: u_limit · n_series · L, lowered by the ulp or two
+    /// that [`u_beam`](Self::u_beam)'s rounding may need, so that x_limit itself is accepted.
     pub fn x_limit(&self) -> f64 {
-        self.model.u_limit() * self.n_series as f64 * self.l
+        let u_limit = self.model.u_limit();
+        let mut x = u_limit * self.n_series as f64 * self.l;
+        for _ in 0..4 {
+            if self.u_beam(x) <= u_limit {
+                break;
+            }
+            x = x.next_down();
+        }
+        x
     }
 
     /// Small-deflection stiffness K = 3 n_parallel E I / (n_series L³) [N/m].
