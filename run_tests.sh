@@ -2,7 +2,7 @@
 # The test job: set up, check formatting and lints, build both FMUs, run the Rust tests (physics,
 # FMI layer, C-ABI fuzzing of both FMUs, threads, rust-fmi's schema reader), drive the FMUs with
 # fmpy (pytest), check memory under valgrind, and fuzz the profile parser and the FMU-state
-# decoder for a short while (fuzz/run.sh 3600 runs them longer).
+# decoder over a fixed set of inputs (fuzz/run.sh 3600 explores for an hour per target).
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup.sh
@@ -12,4 +12,4 @@ cargo clippy --release --workspace --all-targets --quiet -- -D warnings
 cargo test --release --workspace --quiet
 .venv/bin/python -m pytest tests -q
 scripts/memcheck.sh
-fuzz/run.sh 20
+fuzz/run.sh
