@@ -70,7 +70,7 @@
       <Real unit="Pa" displayUnit="MPa"/></ScalarVariable>
     <!-- 8 --> <ScalarVariable name="m" valueReference="10" causality="parameter" variability="fixed" initial="exact" description="shuttle mass">
       <Real unit="kg" start="4.025e-12" min="0"/></ScalarVariable>
-    <!-- 9 --> <ScalarVariable name="c" valueReference="11" causality="parameter" variability="fixed" initial="exact" description="viscous damping of the shuttle (not in the paper; 1e-7 gives a damping ratio of about 0.014)">
+    <!-- 9 --> <ScalarVariable name="c" valueReference="11" causality="parameter" variability="fixed" initial="exact" description="viscous damping of the shuttle (not in the paper; 1e-7 gives a damping ratio of about 0.014; refused beyond a damping ratio of 1e4)">
       <Real unit="N.s/m" start="1e-7" min="0"/></ScalarVariable>
     <!-- 10 --> <ScalarVariable name="E" valueReference="12" causality="parameter" variability="fixed" initial="exact" description="Young's modulus (polysilicon)">
       <Real unit="Pa" displayUnit="MPa" start="1.4e11" min="0"/></ScalarVariable>

@@ -20,6 +20,13 @@ pub mod interface {
 }
 use interface::vr;
 
+/// The largest damping ratio ζ = c / (2 √(K m)) the plant takes (K the small-deflection
+/// stiffness). The explicit Taylor steps cannot be much longer than the damping time m/c, so a
+/// communication step costs a fraction of h c / m of them: at ζ = 1e4, about 100 for a 20 ns step. Far
+/// beyond it (a unit slip: c in µN·s/m read as N·s/m, say) a step would spend its whole budget
+/// of 10⁶ integration steps and still be discarded.
+const MAX_DAMPING_RATIO: f64 = 1e4;
+
 /// The checked mechanism, fixed once initialization ends.
 #[derive(Debug, Clone, Copy)]
 struct Mechanism {
@@ -52,6 +59,16 @@ impl Mechanism {
                 value: p.e,
                 rule: "k_NF, sigma and their derivatives finite over the model's range (E, I, L, h, m together)",
                 limit: f64::MAX,
+            });
+        }
+        let c_max =
+            MAX_DAMPING_RATIO * 2.0 * (mechanism.suspension.linear_stiffness() * p.m).sqrt();
+        if p.c > c_max {
+            return Err(PhysicsError::Breaks {
+                what: "c",
+                value: p.c,
+                rule: "damping ratio c / (2 sqrt(K m)) at most 1e4 (the integrator's steps shrink like m/c)",
+                limit: c_max,
             });
         }
         Ok(mechanism)
@@ -444,6 +461,43 @@ mod tests {
         }
         let x = p.get_real(vr::x).unwrap();
         assert!((x - 37.72e-6).abs() < 0.01e-6, "x = {x}");
+    }
+
+    #[test]
+    fn damping_is_taken_up_to_a_damping_ratio_of_1e4() {
+        let start = |c: f64| {
+            let mut p = Plant::new();
+            p.set_real(vr::c, c).unwrap();
+            p.enter_initialization(Experiment {
+                tolerance: 1e-10,
+                start_time: 0.0,
+            })
+            .unwrap();
+            p.exit_initialization().map(|()| p)
+        };
+        let defaults = Plant::new().parameters;
+        let k = defaults.suspension().unwrap().linear_stiffness();
+        let c_max = 1e4 * 2.0 * (k * defaults.m).sqrt();
+        // just below: a 20 ns step goes through, at the damped motion's pace
+        let mut p = start(0.99 * c_max).expect("accepted");
+        p.set_real(vr::F, 100e-6).unwrap();
+        let mut w = Vec::new();
+        for k in 0..50 {
+            p.do_step(k as f64 * 2e-8, 2e-8, &mut w).unwrap();
+        }
+        assert!(p.work.accepted < 50 * 200, "{:?}", p.work); // about 100 per step
+        // the creep under F: x ≈ F t / c
+        let x = p.get_real(vr::x).unwrap();
+        assert!(
+            (x - 100e-6 * 1e-6 / (0.99 * c_max)).abs() < 1e-3 * x,
+            "x = {x}"
+        );
+        // beyond: refused when initialization ends, naming c
+        let e = start(1.01 * c_max).map(|_| ()).unwrap_err();
+        assert!(
+            e.0.starts_with("c = ") && e.0.contains("damping ratio"),
+            "{e:?}"
+        );
     }
 
     #[test]

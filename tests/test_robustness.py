@@ -500,6 +500,7 @@ IMPOSSIBLE = [
     ("both", "m", 0.0, ["m"]),
     ("both", "m", -4e-12, ["m"]),
     ("both", "c", -1e-9, ["c"]),
+    ("plant", "c", 1e8, ["c"]),  # a damping ratio of 1.4e13: beyond the 1e4 the plant takes
     ("both", "E", 0.0, ["E"]),
     ("both", "E", -1.4e11, ["E"]),
     ("both", "I", 0.0, ["I"]),
