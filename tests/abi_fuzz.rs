@@ -2690,15 +2690,16 @@ fn fuzz_found_plant_outputs_read_with_ok_are_finite() {
 
 const PLANT_C: u32 = 11;
 
-/// A step that may exhaust the integrator's step budget (a 1 s step; an absurdly stiff damping)
-/// ends in fmi2OK or fmi2Discard with finite outputs, in bounded time. The time is printed: the
-/// budget is a count of steps, so this is what a master waits for one such call.
+/// A step that may exhaust the integrator's step budget (a 1 s step; 1 ms at the stiffest
+/// damping the plant takes, a damping ratio of 1e4) ends in fmi2OK or fmi2Discard with finite
+/// outputs, in bounded time. The time is printed: the budget is a count of steps, so this is
+/// what a master waits for one such call.
 #[test]
 fn a_step_that_may_exhaust_the_integrator_budget_ends_in_bounded_time() {
     let lib = load("compliant_mechanism");
     for (what, damping, h) in [
         ("a 1 s step", None, 1.0),
-        ("c = 1e8 N s/m", Some(1e8), 2e-8),
+        ("1 ms at c = 0.07 N s/m", Some(0.07), 1e-3),
     ] {
         let fmu = Script::new::<Plant>(&lib);
         if let Some(c) = damping {
