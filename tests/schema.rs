@@ -13,6 +13,8 @@
 //!   `REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed`.
 
 mod common;
+#[path = "common/state_frame.rs"]
+mod state_frame;
 
 use compliant_fmu::controller::{self, Controller};
 use compliant_fmu::fmi::fmi2::binding::{
@@ -26,8 +28,11 @@ use compliant_fmu::fmi::fmi2::schema::{
 use compliant_fmu::fmi2::instance::{Instance, Status, StatusKind};
 use compliant_fmu::fmi2::logger::Logger;
 use compliant_fmu::fmi2::state::State;
-use compliant_fmu::fmi2::{Causality, Initial, Kind, Model, Start, Variability, Variable};
+use compliant_fmu::fmi2::{
+    Causality, Initial, Kind, Model, Start, Variability, Variable, variables,
+};
 use compliant_fmu::plant::{self, Plant};
+use state_frame::frame;
 use std::ffi::CString;
 use std::path::Path;
 use std::ptr::{null, null_mut};
@@ -205,10 +210,8 @@ fn ok(status: fmi2Status, what: &str) {
     );
 }
 
-fn vr(table: &[Variable], name: &str) -> fmi2ValueReference {
-    table
-        .iter()
-        .find(|v| v.name == name)
+fn vr(table: &'static [Variable], name: &str) -> fmi2ValueReference {
+    variables::named(table, name)
         .unwrap_or_else(|| panic!("no variable '{name}'"))
         .vr
 }
@@ -635,20 +638,6 @@ fn controller_seeds() -> Vec<(&'static str, Vec<u8>)> {
 fn payload(bytes: &[u8]) -> &[u8] {
     let guid_len = u32::from_le_bytes(bytes[10..14].try_into().expect("4 bytes")) as usize;
     &bytes[14 + guid_len + 4..bytes.len() - 8]
-}
-
-fn frame(guid: &str, payload: &[u8]) -> Vec<u8> {
-    let mut out = b"CFMUSTv\0".to_vec();
-    out.extend_from_slice(&1u16.to_le_bytes());
-    out.extend_from_slice(&(guid.len() as u32).to_le_bytes());
-    out.extend_from_slice(guid.as_bytes());
-    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
-    out.extend_from_slice(payload);
-    let sum = out.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    });
-    out.extend_from_slice(&sum.to_le_bytes());
-    out
 }
 
 #[test]

@@ -15,7 +15,7 @@ use compliant_fmu::controller::Controller;
 use compliant_fmu::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Component, fmi2Status, fmi2ValueReference,
 };
-use compliant_fmu::fmi2::{Model, Variable};
+use compliant_fmu::fmi2::{Model, Variable, variables};
 use compliant_fmu::plant::Plant;
 use std::ffi::CString;
 
@@ -44,10 +44,8 @@ const CONTROLLER_OUTPUTS: [&str; 8] = [
 ];
 const WIDTH: usize = PLANT_OUTPUTS.len() + CONTROLLER_OUTPUTS.len();
 
-fn vr(table: &[Variable], name: &str) -> fmi2ValueReference {
-    table
-        .iter()
-        .find(|v| v.name == name)
+fn vr(table: &'static [Variable], name: &str) -> fmi2ValueReference {
+    variables::named(table, name)
         .unwrap_or_else(|| panic!("no variable '{name}'"))
         .vr
 }

@@ -19,21 +19,9 @@ use compliant_fmu::fmi2::{Kind, Model};
 use compliant_fmu::plant::Plant;
 use libfuzzer_sys::fuzz_target;
 
-/// The frame of `compliant_fmu::fmi2::bytes` around a payload, written independently.
-fn frame(guid: &str, payload: &[u8]) -> Vec<u8> {
-    let mut out = Vec::with_capacity(payload.len() + guid.len() + 32);
-    out.extend_from_slice(b"CFMUSTv\0");
-    out.extend_from_slice(&1u16.to_le_bytes());
-    out.extend_from_slice(&(guid.len() as u32).to_le_bytes());
-    out.extend_from_slice(guid.as_bytes());
-    out.extend_from_slice(&(payload.len() as u32).to_le_bytes());
-    out.extend_from_slice(payload);
-    let sum = out.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    });
-    out.extend_from_slice(&sum.to_le_bytes());
-    out
-}
+#[path = "../../tests/common/state_frame.rs"]
+mod state_frame;
+use state_frame::frame;
 
 fn check_reals<M: Model>(inst: &mut Instance<M>, when: &str) {
     for v in M::VARIABLES.iter().filter(|v| v.kind == Kind::Real) {

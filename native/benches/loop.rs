@@ -288,9 +288,7 @@ impl Bench {
         use compliant_fmu::plant::interface::vr;
         let mut p = Plant::new();
         for (name, value) in &case.plant {
-            let var = Plant::VARIABLES
-                .iter()
-                .find(|v| v.name == name)
+            let var = compliant_fmu::fmi2::variables::named(Plant::VARIABLES, name)
                 .expect("a plant variable");
             p.set_real(var.vr, value.as_f64().expect("a Real"))
                 .expect("set");

@@ -14,9 +14,7 @@ use serde_json::{Map, Value};
 use std::time::Instant;
 
 fn vr_of<M: Model>(name: &str) -> Result<fmi2::Variable, String> {
-    M::VARIABLES
-        .iter()
-        .find(|v| v.name == name)
+    fmi2::variables::named(M::VARIABLES, name)
         .copied()
         .ok_or_else(|| format!("{} has no variable '{name}'", M::MODEL_IDENTIFIER))
 }

@@ -127,6 +127,11 @@ pub fn find(table: &'static [Variable], vr: ValueReference) -> Option<&'static V
     table.iter().find(|v| v.vr == vr)
 }
 
+/// Looks a variable up by name (tables are small: a linear scan).
+pub fn named(table: &'static [Variable], name: &str) -> Option<&'static Variable> {
+    table.iter().find(|v| v.name == name)
+}
+
 /// Looks a value reference up through its index (`VR_INDEX` of the generated interface).
 #[inline]
 pub fn find_indexed(
@@ -157,9 +162,7 @@ pub fn start_integer(table: &'static [Variable], name: &str) -> i32 {
 /// The start value of `name`, which the model description must declare (used to build defaults,
 /// so the XML stays the only place a default is written).
 pub fn start_of(table: &'static [Variable], name: &str) -> Start {
-    table
-        .iter()
-        .find(|v| v.name == name)
+    named(table, name)
         .and_then(|v| v.start)
         .unwrap_or_else(|| panic!("model description declares no start value for '{name}'"))
 }

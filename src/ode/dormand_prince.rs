@@ -90,12 +90,7 @@ impl<const N: usize> DormandPrince<N> {
             Ok(k) => k,
             Err(e) => return Err(stop(t0, y, StopReason::Refused(e))),
         };
-        let h0 = if self.h_next > 0.0 {
-            self.h_next
-        } else {
-            self.h_initial
-        };
-        let mut s = Stepper::new(t0, t1, h0, self.max_steps);
+        let mut s = Stepper::new(t0, t1, self.h_next, self.h_initial, self.max_steps);
         loop {
             let Some((h_try, last)) = s.next() else {
                 return Err(stop(s.t, y, StopReason::TooManySteps(s.steps)));

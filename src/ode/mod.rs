@@ -93,11 +93,13 @@ enum Refusal {
 }
 
 impl Stepper {
-    fn new(t0: f64, t1: f64, h: f64, max_steps: usize) -> Self {
+    /// From t0 to t1, starting with the proposal `h_next` kept from the last call, or with
+    /// `h_initial` when there is none yet (0).
+    fn new(t0: f64, t1: f64, h_next: f64, h_initial: f64, max_steps: usize) -> Self {
         Stepper {
             t: t0,
             t1,
-            h,
+            h: if h_next > 0.0 { h_next } else { h_initial },
             h_min: (t1 - t0) * 1e-10,
             steps: 0,
             max_steps,

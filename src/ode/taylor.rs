@@ -189,12 +189,7 @@ impl TaylorOscillator {
                 }
             }
         };
-        let h0 = if self.h_next > 0.0 {
-            self.h_next
-        } else {
-            self.h_initial
-        };
-        let mut s = Stepper::new(t0, t1, h0, self.max_steps);
+        let mut s = Stepper::new(t0, t1, self.h_next, self.h_initial, self.max_steps);
         let omega = self.tolerance.absolute[1] / self.tolerance.absolute[0];
         loop {
             let Some((h_try, last)) = s.next() else {
