@@ -8,14 +8,15 @@ if ! command -v cargo >/dev/null; then
   echo "build_fmu.sh: cargo not found (install Rust with rustup)" >&2
   exit 1
 fi
-cargo build --release --workspace --quiet
-
 declare -A CRATE=(
   [CompliantMechanism]=compliant_mechanism
   [FeedbackLinearizingController]=feedback_linearizing_controller
 )
 mkdir -p dist
 for model in CompliantMechanism FeedbackLinearizingController; do
+  # The FMU crate is an rlib (so the tests can link both models); its binary is the same crate
+  # as a cdylib with the fmi2* entry points switched on.
+  cargo rustc --release --quiet -p "${CRATE[$model]}" --crate-type cdylib -- --cfg fmi2_exports
   stage=$(mktemp -d)
   mkdir -p "$stage/binaries/linux64"
   cp "modelDescription/$model.xml" "$stage/modelDescription.xml"

@@ -5,9 +5,9 @@
 //! nothing at run time; the equivalent run-time cost (the exact inversions at its nodes) is
 //! printed for reference.
 
-use compliant_fmu::physics::elastica;
-use compliant_fmu::physics::suspension::{StiffnessModel, Suspension};
-use compliant_fmu::physics::{SpringForce, SpringJet};
+use compliant_physics::physics::elastica;
+use compliant_physics::physics::suspension::{StiffnessModel, Suspension};
+use compliant_physics::physics::{SpringForce, SpringJet};
 use std::hint::black_box;
 use std::time::Instant;
 

@@ -2,7 +2,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="FeedbackLinearizingController"
-  guid="{b3e0d5f2-8a61-4f3c-bc27-5d9e1a4c7f08}"
+  guid="{b3e0d5f2-8a61-4f3c-bc27-5d9e1a4c7f09}"
   description="State feedback linearization of the compliant folded-beam mechanism with PD(+I) tracking of rotational dwell motions of its slider-crank (Tekes, Sonmez, Guvenc, Mech. Mach. Theory 45 (2010))"
   generationTool="compliant_fmu (Rust)"
   version="0.1.0"
@@ -133,6 +133,8 @@
       <Boolean start="true"/></ScalarVariable>
     <!-- 34 --> <ScalarVariable name="T_s" valueReference="48" causality="parameter" variability="fixed" initial="exact" description="step the compensation assumes before the first fmi2DoStep (later: the last step's size)">
       <Real unit="s" start="2e-8" min="0"/></ScalarVariable>
+    <!-- 35 --> <ScalarVariable name="profile_duration" valueReference="49" causality="calculatedParameter" variability="fixed" initial="calculated" description="duration of the profile from its start (0 with reference = external): a master's stop time when none is given">
+      <Real unit="s"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -155,6 +157,7 @@
       <Unknown index="11" dependencies="1 23 24 25"/>
       <Unknown index="12" dependencies="1 3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
       <Unknown index="13" dependencies="1 3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34"/>
+      <Unknown index="35" dependencies="25 31 32"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -36,15 +36,15 @@ mod common;
 
 use common::load;
 
-use compliant_fmu::controller::Controller;
-use compliant_fmu::fmi::fmi2::binding::{
+use compliant_mechanism::Plant;
+use feedback_linearizing_controller::Controller;
+use fmi2_slave::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Boolean, fmi2Byte, fmi2CallbackFunctions, fmi2Component,
     fmi2FMUstate, fmi2Integer, fmi2Real, fmi2Status, fmi2String, fmi2ValueReference,
 };
-use compliant_fmu::fmi2::instance::Instance;
-use compliant_fmu::fmi2::state::{Call, State};
-use compliant_fmu::fmi2::{Causality, Kind, Model, ModelError, Start, Variability, Variable};
-use compliant_fmu::plant::Plant;
+use fmi2_slave::instance::Instance;
+use fmi2_slave::state::{Call, State};
+use fmi2_slave::{Causality, Kind, Model, ModelError, Start, Variability, Variable};
 use std::collections::VecDeque;
 use std::ffi::{CStr, CString, c_char};
 

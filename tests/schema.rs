@@ -4,7 +4,7 @@
 //! - rust-fmi's own reader (`fmi::fmi2::schema::Fmi2ModelDescription`) parses both XMLs and sees
 //!   the variables (names, value references, types, causality, variability, initial, start
 //!   values), the GUID, the model identifier, the log categories and the default experiment that
-//!   `build.rs` generated into `compliant_fmu::plant::interface` / `controller::interface`; every
+//!   `build.rs` generated into `compliant_mechanism::interface` / `feedback_linearizing_controller::interface`; every
 //!   output is listed in ModelStructure/Outputs.
 //! - Through the C ABI of the shared libraries (`target/release/*.so`): a state serialized by one
 //!   instance, which is then freed, restores into an instance created later, and into one in
@@ -13,33 +13,29 @@
 //!   `REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed`.
 
 mod common;
-#[path = "common/state_frame.rs"]
-mod state_frame;
 
-use compliant_fmu::controller::{self, Controller};
-use compliant_fmu::fmi::fmi2::binding::{
+use compliant_mechanism::{self as plant, Plant};
+use feedback_linearizing_controller::{self as controller, Controller};
+use fmi2_slave::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Byte, fmi2Component, fmi2FMUstate, fmi2Status,
     fmi2ValueReference,
 };
-use compliant_fmu::fmi::fmi2::schema::{
+use fmi2_slave::fmi::fmi2::schema::{
     Causality as XmlCausality, Fmi2ModelDescription, Initial as XmlInitial, ScalarVariableElement,
     Variability as XmlVariability,
 };
-use compliant_fmu::fmi2::instance::{Instance, Status, StatusKind};
-use compliant_fmu::fmi2::logger::Logger;
-use compliant_fmu::fmi2::state::State;
-use compliant_fmu::fmi2::{
-    Causality, Initial, Kind, Model, Start, Variability, Variable, variables,
-};
-use compliant_fmu::plant::{self, Plant};
-use state_frame::frame;
+use fmi2_slave::instance::{Instance, Status, StatusKind};
+use fmi2_slave::logger::Logger;
+use fmi2_slave::snapshot;
+use fmi2_slave::state::State;
+use fmi2_slave::{Causality, Initial, Kind, Model, Start, Variability, Variable, variables};
 use std::ffi::CString;
 use std::path::Path;
 use std::ptr::{null, null_mut};
 use std::str::FromStr;
 
 fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -634,10 +630,11 @@ fn controller_seeds() -> Vec<(&'static str, Vec<u8>)> {
     out
 }
 
-/// The payload of framed state bytes (between the header and the checksum).
+/// The payload of framed state bytes of either model (between the header and the checksum).
 fn payload(bytes: &[u8]) -> &[u8] {
-    let guid_len = u32::from_le_bytes(bytes[10..14].try_into().expect("4 bytes")) as usize;
-    &bytes[14 + guid_len + 4..bytes.len() - 8]
+    snapshot::payload(Plant::MODEL_IDENTIFIER, Plant::GUID, bytes)
+        .or_else(|_| snapshot::payload(Controller::MODEL_IDENTIFIER, Controller::GUID, bytes))
+        .expect("framed state bytes")
 }
 
 #[test]
@@ -663,13 +660,13 @@ fn fuzz_seed_states_decode() {
         let data = std::fs::read(&path).expect("read a seed");
         let (mode, body) = data.split_first().expect("not empty");
         let controller = mode & 1 != 0;
-        let guid = if controller {
-            Controller::GUID
+        let (model, guid) = if controller {
+            (Controller::MODEL_IDENTIFIER, Controller::GUID)
         } else {
-            Plant::GUID
+            (Plant::MODEL_IDENTIFIER, Plant::GUID)
         };
         let bytes = if mode & 2 != 0 {
-            frame(guid, body)
+            snapshot::frame_payload(model, guid, body)
         } else {
             body.to_vec()
         };
@@ -694,8 +691,8 @@ fn fuzz_seed_states_decode() {
 fn fuzz_seeds_cover_the_life_cycle() {
     let mut seen = Vec::new();
     for (_, bytes) in plant_seeds().into_iter().chain(controller_seeds()) {
-        let p = 14 + u32::from_le_bytes(bytes[10..14].try_into().expect("4")) as usize + 4;
-        let code = u32::from_le_bytes(bytes[p..p + 4].try_into().expect("4"));
+        // The life-cycle code opens the payload, a one-byte varint.
+        let code = u32::from(payload(&bytes)[0]);
         seen.push(State::from_code(code).expect("a savable state"));
     }
     for s in [
@@ -720,26 +717,45 @@ fn fuzz_seeds_cover_the_life_cycle() {
 // ---------------------------------------------------------------------------------------------
 // What the state fuzzer found.
 
-/// Offsets in the payload of an instance's state: u32 life-cycle state, f64 time, then the
-/// stop time and the tolerance, each a flag byte and an f64.
-const STOP_FLAG: usize = 12;
-const TOLERANCE_FLAG: usize = 21;
+/// Offset in the payload of an instance's state of the stop time's option tag: after the
+/// life-cycle code (a one-byte varint) and the time (f64); the tolerance's tag follows the stop
+/// time.
+const STOP_FLAG: usize = 9;
+
+fn tolerance_flag(payload: &[u8]) -> usize {
+    if payload[STOP_FLAG] == 1 {
+        STOP_FLAG + 9
+    } else {
+        STOP_FLAG + 1
+    }
+}
 
 fn with_payload(bytes: &[u8], edit: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
     let mut p = payload(bytes).to_vec();
     edit(&mut p);
-    frame(Plant::GUID, &p)
+    snapshot::frame_payload(Plant::MODEL_IDENTIFIER, Plant::GUID, &p)
 }
 
-/// fuzz/run.sh, target `state`, within seconds: bytes whose absent stop time or tolerance
-/// carries a non-zero f64 validate, but save back with 0.0 there (they do not round-trip).
+/// Makes the option at `flag` present with `value`, or overwrites the value it holds.
+fn present(p: &mut Vec<u8>, flag: usize, value: f64) {
+    if p[flag] == 0 {
+        p[flag] = 1;
+        p.splice(flag + 1..flag + 1, value.to_le_bytes());
+    } else {
+        p[flag + 1..flag + 9].copy_from_slice(&value.to_le_bytes());
+    }
+}
+
+/// fuzz/run.sh, target `state`: bytes that validate must save back to the same bytes. Here an
+/// option marked absent with a value's bits left after it, and a present one marked absent.
 #[test]
 fn fuzz_found_validated_state_bytes_round_trip() {
     let seed = &plant_seeds()[2].1;
-    for flag in [STOP_FLAG, TOLERANCE_FLAG] {
+    let flags = [STOP_FLAG, tolerance_flag(payload(seed))];
+    for flag in flags {
         let bytes = with_payload(seed, |p| {
+            present(p, flag, 1.5);
             p[flag] = 0;
-            p[flag + 1..flag + 9].copy_from_slice(&1.5f64.to_le_bytes());
         });
         if Instance::<Plant>::validate_state(&bytes).is_err() {
             continue; // refused: fine
@@ -759,17 +775,15 @@ fn fuzz_found_validated_state_bytes_round_trip() {
 #[test]
 fn fuzz_found_state_bytes_with_an_impossible_experiment_are_refused() {
     let seed = &plant_seeds()[0].1; // instantiated
+    let tolerance = tolerance_flag(payload(seed));
     for (flag, value) in [
-        (TOLERANCE_FLAG, f64::NAN),
-        (TOLERANCE_FLAG, -1.0),
-        (TOLERANCE_FLAG, 0.0),
+        (tolerance, f64::NAN),
+        (tolerance, -1.0),
+        (tolerance, 0.0),
         (STOP_FLAG, f64::NAN),
         (STOP_FLAG, f64::NEG_INFINITY),
     ] {
-        let bytes = with_payload(seed, |p| {
-            p[flag] = 1;
-            p[flag + 1..flag + 9].copy_from_slice(&value.to_le_bytes());
-        });
+        let bytes = with_payload(seed, |p| present(p, flag, value));
         let what = if flag == STOP_FLAG {
             "stop time"
         } else {

@@ -27,6 +27,7 @@ import pathlib
 import subprocess
 import sys
 import textwrap
+import zlib
 
 import numpy as np
 import pytest
@@ -328,70 +329,66 @@ def test_a_state_serialized_here_continues_bit_for_bit_in_another_process(
 # =============================================================================================
 
 
-def fnv1a64(data: bytes) -> int:
-    h = 0xCBF29CE484222325
-    for b in data:
-        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
-    return h
-
-
 class Frame:
-    """The framing of src/fmi2/bytes.rs: magic (8), version (u16), GUID (u32 length + text),
-    payload length (u32), payload, FNV-1a 64 checksum of everything before it (u64, LE)."""
+    """The framing of fmi2/slave/src/snapshot.rs: magic (8 bytes), a postcard header (format
+    version, model identifier, GUID), the postcard payload, and the CRC-32 of everything before
+    it (u32, LE)."""
 
     def __init__(self, data: bytes):
-        n_guid = int.from_bytes(data[10:14], "little")
-        self.head = 14 + n_guid + 4
-        self.payload = bytearray(data[self.head : -8])
-        assert int.from_bytes(data[self.head - 4 : self.head], "little") == len(self.payload)
-        self.header = data[: self.head]
-        assert fnv1a64(data[:-8]) == int.from_bytes(data[-8:], "little")
+        assert zlib.crc32(data[:-4]) == int.from_bytes(data[-4:], "little")
+        i = 8 + 1  # magic, version (a one-byte varint)
+        for _ in range(2):  # model identifier, GUID: varint length (< 128 here) + text
+            i += 1 + data[i]
+        self.header = data[:i]
+        self.payload = bytearray(data[i:-4])
+
+    def at(self, anchor: bytes | None, delta: int) -> int:
+        """Offset in the payload: `delta` after the first occurrence of `anchor` (a value the
+        state holds once), or from the start."""
+        if anchor is None:
+            return delta
+        pos = self.payload.find(anchor)
+        assert pos >= 0 and self.payload.find(anchor, pos + 1) < 0, "anchor must occur once"
+        return pos + delta
 
     def forge(self, offset: int, raw: bytes) -> bytes:
         """The bytes with payload[offset:offset+len(raw)] replaced and a correct checksum."""
         p = bytearray(self.payload)
         p[offset : offset + len(raw)] = raw
         body = self.header + bytes(p)
-        return body + fnv1a64(body).to_bytes(8, "little")
+        return body + zlib.crc32(body).to_bytes(4, "little")
 
 
 def f64(x: float) -> bytes:
     return np.float64(x).tobytes()
 
 
-def i32(n: int) -> bytes:
-    return int(n).to_bytes(4, "little", signed=True)
-
-
-def u32(n: int) -> bytes:
-    return int(n).to_bytes(4, "little")
-
-
-# Payload offsets (src/fmi2/instance.rs state_bytes, src/mechanism.rs save, src/plant.rs save):
-# life-cycle state u32 @0, time f64 @4, stopTime opt @12, tolerance opt @21, then the model:
-# its mechanism first (m c E I L h r l theta0 as f64 @30.., n_series n_parallel
-# stiffness_model as i32 @102..), then the plant's x0 v0 sigma_ult F x v tolerance (f64 @114..),
-# overstressed, beyond_stroke (bool @170, @171), integrator step (opt f64 @172).
+# Where a field sits (the postcard encoding of the Frame in fmi2/slave/src/instance.rs and of
+# the models' snapshots): the instance's life cycle (a varint) @0, time @1, stopTime option @9,
+# then the model, found by values it holds once. In the mechanism, h (3e-6) is followed by
+# n_series, n_parallel and stiffness_model (one-byte varints; the enum as its variant index);
+# in the plant, sigma_ult (9.3e8) by F, x, v, tolerance, the two flags and the integrator step.
+AT_M, AT_E, AT_R, AT_H, AT_SIGMA_ULT = f64(4.025e-12), f64(1.4e11), f64(4e-5), f64(3e-6), f64(9.3e8)
 FORGED_COMMON = [
-    ("life-cycle state fatal", 0, u32(6)),
-    ("life-cycle state unknown", 0, u32(99)),
-    ("time NaN", 4, f64(np.nan)),
-    ("time inf", 4, f64(np.inf)),
-    ("stop-time flag 2", 12, b"\x02"),
-    ("m = -1", 30, f64(-1.0)),
-    ("m = NaN", 30, f64(np.nan)),
-    ("E = 0", 46, f64(0.0)),
-    ("r = l", 78, f64(1.6e-4)),
-    ("n_series = 0", 102, i32(0)),
-    ("stiffness_model = 9", 110, i32(9)),
+    ("life-cycle state fatal", None, 0, b"\x06"),
+    ("life-cycle state unknown", None, 0, b"\x63"),
+    ("time NaN", None, 1, f64(np.nan)),
+    ("time inf", None, 1, f64(np.inf)),
+    ("stop-time flag 2", None, 9, b"\x02"),
+    ("m = -1", AT_M, 0, f64(-1.0)),
+    ("m = NaN", AT_M, 0, f64(np.nan)),
+    ("E = 0", AT_E, 0, f64(0.0)),
+    ("r = l", AT_R, 0, f64(1.6e-4)),
+    ("n_series = 0", AT_H, 8, b"\x00"),
+    ("stiffness_model = 9", AT_H, 10, b"\x09"),
 ]
 FORGED_PLANT = [
-    ("x beyond the range", 146, f64(1e-3)),
-    ("v NaN", 154, f64(np.nan)),
-    ("sigma_ult = 0", 130, f64(0.0)),
-    ("tolerance 2", 162, f64(2.0)),
-    ("overstressed flag 7", 170, b"\x07"),
-    ("integrator step -1", 173, f64(-1.0)),
+    ("sigma_ult = 0", AT_SIGMA_ULT, 0, f64(0.0)),
+    ("x beyond the range", AT_SIGMA_ULT, 16, f64(1e-3)),
+    ("v NaN", AT_SIGMA_ULT, 24, f64(np.nan)),
+    ("tolerance 2", AT_SIGMA_ULT, 32, f64(2.0)),
+    ("overstressed flag 7", AT_SIGMA_ULT, 40, b"\x07"),
+    ("integrator step -1", AT_SIGMA_ULT, 43, f64(-1.0)),
 ]
 
 
@@ -511,18 +508,19 @@ def test_bad_arguments_to_the_fmu_state_functions_are_refused(pair, make):
 
 
 @pytest.mark.parametrize(
-    "what, offset, raw",
-    [("plant: " + w, o, r) for w, o, r in FORGED_COMMON + FORGED_PLANT]
-    + [("controller: " + w, o, r) for w, o, r in FORGED_COMMON],
+    "what, anchor, delta, raw",
+    [("plant: " + w, a, o, r) for w, a, o, r in FORGED_COMMON + FORGED_PLANT]
+    + [("controller: " + w, a, o, r) for w, a, o, r in FORGED_COMMON],
     ids=lambda v: v if isinstance(v, str) else None,
 )
 def test_forged_bytes_with_a_correct_checksum_are_refused(
-    plant_lib, controller_lib, make, what, offset, raw
+    plant_lib, controller_lib, make, what, anchor, delta, raw
 ):
     lib = plant_lib if what.startswith("plant") else controller_lib
     inst = stepping_instance(lib, make)
     good = inst.snapshot_bytes()
     frame = Frame(good)
+    offset = frame.at(anchor, delta)
     # the layout assumption holds: rewriting a field with its own value gives the same bytes
     assert frame.forge(offset, frame.payload[offset : offset + len(raw)]) == good
     forged = frame.forge(offset, raw)

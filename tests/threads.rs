@@ -11,12 +11,12 @@
 
 mod common;
 
-use compliant_fmu::controller::Controller;
-use compliant_fmu::fmi::fmi2::binding::{
+use compliant_mechanism::Plant;
+use feedback_linearizing_controller::Controller;
+use fmi2_slave::fmi::fmi2::binding::{
     self as fmi2, Fmi2Binding, fmi2Component, fmi2Status, fmi2ValueReference,
 };
-use compliant_fmu::fmi2::{Model, Variable, variables};
-use compliant_fmu::plant::Plant;
+use fmi2_slave::{Model, Variable, variables};
 use std::ffi::CString;
 
 use std::ptr::null;

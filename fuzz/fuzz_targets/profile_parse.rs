@@ -9,7 +9,7 @@
 //! segments with positive durations whose angles stay strictly inside (0, π) at all times.
 #![no_main]
 
-use compliant_fmu::control::profile::{Profile, ProfileError};
+use compliant_physics::control::profile::{Profile, ProfileError};
 use libfuzzer_sys::fuzz_target;
 use std::f64::consts::PI;
 

@@ -4,24 +4,21 @@
 //! Input: a mode byte, then bytes. Bit 0 of the mode picks the model (0 plant, 1 controller).
 //! Bit 1 picks what the bytes are: 0 a complete serialized state (frame, payload, checksum), so
 //! the framing is fuzzed; 1 only the payload, which this target frames with the right magic,
-//! version, GUID, length and checksum, so the models' own decoding is fuzzed past the checksum.
+//! version, model, GUID and checksum, so the models' own decoding is fuzzed past the checksum.
 //!
 //! Properties: decoding never panics; bytes that validate restore into an instance and save back
 //! to the very same bytes; a restored instance can be driven on (initialized, stepped, read)
 //! without panicking, and every Real it reads successfully is finite.
 #![no_main]
 
-use compliant_fmu::controller::Controller;
-use compliant_fmu::fmi2::instance::{Instance, Status, StatusKind};
-use compliant_fmu::fmi2::logger::Logger;
-use compliant_fmu::fmi2::state::State;
-use compliant_fmu::fmi2::{Kind, Model};
-use compliant_fmu::plant::Plant;
+use compliant_mechanism::Plant;
+use feedback_linearizing_controller::Controller;
+use fmi2_slave::instance::{Instance, Status, StatusKind};
+use fmi2_slave::logger::Logger;
+use fmi2_slave::snapshot::frame_payload;
+use fmi2_slave::state::State;
+use fmi2_slave::{Kind, Model};
 use libfuzzer_sys::fuzz_target;
-
-#[path = "../../tests/common/state_frame.rs"]
-mod state_frame;
-use state_frame::frame;
 
 fn check_reals<M: Model>(inst: &mut Instance<M>, when: &str) {
     for v in M::VARIABLES.iter().filter(|v| v.kind == Kind::Real) {
@@ -100,12 +97,12 @@ fuzz_target!(|data: &[u8]| {
     let controller = mode & 1 != 0;
     let framed;
     let bytes = if mode & 2 != 0 {
-        let guid = if controller {
-            Controller::GUID
+        let (model, guid) = if controller {
+            (Controller::MODEL_IDENTIFIER, Controller::GUID)
         } else {
-            Plant::GUID
+            (Plant::MODEL_IDENTIFIER, Plant::GUID)
         };
-        framed = frame(guid, body);
+        framed = frame_payload(model, guid, body);
         &framed[..]
     } else {
         body

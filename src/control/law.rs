@@ -225,7 +225,7 @@ impl Default for Limits {
 }
 
 /// State the law carries between steps: `integral` = ∫(x_ref − x) dt [m·s].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LawState {
     /// Integral of the position error [m·s].
     pub integral: f64,
@@ -421,7 +421,7 @@ impl Law {
 /// differences of a_ref (missing ones count as 0): in smooth stretches that keeps the compensated law
 /// second order, and a jump of a_ref at a communication point (one huge difference) is ignored instead
 /// of being extrapolated across the next step. The history restarts when time does not advance.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ExternalReference {
     /// Time of the latest sample \[s\] (None before the first update).
     t: Option<f64>,
@@ -450,25 +450,14 @@ impl ExternalReference {
         self.reference = r;
     }
 
-    /// Its complete state: (time of the latest sample, the sample, the last three jerk
-    /// differences, the jerk estimate).
-    pub fn parts(&self) -> (Option<f64>, Reference, [f64; 3], f64) {
-        (self.t, self.reference, self.differences, self.jerk)
-    }
-
-    /// Rebuilds it from [`parts`](Self::parts).
-    pub fn from_parts(
-        t: Option<f64>,
-        reference: Reference,
-        differences: [f64; 3],
-        jerk: f64,
-    ) -> Self {
-        ExternalReference {
-            t,
-            reference,
-            differences,
-            jerk,
-        }
+    /// Whether every number it holds is finite (what a restored state must meet).
+    pub fn is_finite(&self) -> bool {
+        let r = self.reference;
+        self.t.is_none_or(f64::is_finite)
+            && [r.x, r.v, r.a, r.theta, self.jerk]
+                .iter()
+                .chain(&self.differences)
+                .all(|x| x.is_finite())
     }
 
     /// The latest sample (at the time of the last [`update`](Self::update)).

@@ -207,7 +207,7 @@ impl Segment {
 
 /// Shuttle reference at one instant: position `x` \[m\], velocity `v` [m/s], acceleration `a` [m/s²],
 /// and the crank angle `theta` \[rad\] it comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Reference {
     /// x_ref \[m\].
     pub x: f64,

@@ -7,7 +7,7 @@
 use super::{PhysicsError, SpringForce, SpringJet, elastica, fit};
 
 /// Which load–deflection law p(u) of one cantilever the suspension uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum StiffnessModel {
     /// Exact inextensible elastica (fast table of the elliptic-integral solution).
     Exact = 1,

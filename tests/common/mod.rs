@@ -1,8 +1,13 @@
 //! What the Rust integration tests that drive the FMU binaries share: loading them.
 
-use compliant_fmu::fmi::fmi2::binding::Fmi2Binding;
+use fmi2_slave::fmi::fmi2::binding::Fmi2Binding;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
+
+/// The workspace root (this package is its `tests/` folder).
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
 
 /// Where the FMU libraries are: `$FMU_LIB_DIR`, else the release folder of the target dir.
 pub fn library_dir() -> PathBuf {
@@ -11,7 +16,7 @@ pub fn library_dir() -> PathBuf {
     }
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target"));
+        .unwrap_or_else(|| workspace().join("target"));
     target.join("release")
 }
 
@@ -33,8 +38,8 @@ fn newest_source(dir: &Path) -> Option<(SystemTime, PathBuf)> {
     newest
 }
 
-/// Loads `lib<crate_name>.so`, failing clearly if it is missing and warning if `src/` changed
-/// after it was built.
+/// Loads `lib<crate_name>.so`, failing clearly if it is missing and warning if the sources
+/// (the physics, the FMI layer, the FMU crates) changed after it was built.
 pub fn load(crate_name: &str) -> Fmi2Binding {
     let path = library_dir().join(format!("lib{crate_name}.so"));
     assert!(
@@ -43,8 +48,11 @@ pub fn load(crate_name: &str) -> Fmi2Binding {
         path.display()
     );
     let built = std::fs::metadata(&path).and_then(|m| m.modified()).ok();
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    if let (Some(built), Some((changed, file))) = (built, newest_source(&src))
+    let newest = ["src", "fmi2", "fmus", "modelDescription"]
+        .iter()
+        .filter_map(|dir| newest_source(&workspace().join(dir)))
+        .max_by_key(|(t, _)| *t);
+    if let (Some(built), Some((changed, file))) = (built, newest)
         && changed > built
     {
         eprintln!(

@@ -2,11 +2,11 @@
 //! function is a method here, in safe Rust, that checks the call against the state machine,
 //! forwards to the model and turns its `Result` into a status and a log line.
 
-use super::bytes::{self, Reader};
 use super::logger::{Level, Logger};
 use super::state::{Call, State};
 use super::variables::{self, Kind, SetPhase, ValueReference, Variable};
-use super::{Experiment, Model, ModelError, StepError};
+use super::{Experiment, Model, ModelError, StepError, Store, snapshot};
+use super::{set_variable, stored_variable};
 
 /// `fmi2Status`, as the layer returns it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -34,7 +34,18 @@ const ALIVE: u64 = 0x464d_4932_616c_6976;
 /// larger of that time and the step (masters send points like 0.30000000000000004).
 const TIME_TOLERANCE: f64 = 1e-9;
 
-/// What an FMU state holds, decoded.
+/// What an FMU state holds: the instance's life cycle and clock, and the model's snapshot.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Frame<S> {
+    /// [`State::code`] of the life-cycle state.
+    life_cycle: u32,
+    time: f64,
+    stop_time: Option<f64>,
+    tolerance: Option<f64>,
+    model: S,
+}
+
+/// A decoded and checked FMU state.
 struct Saved<M> {
     state: State,
     time: f64,
@@ -264,7 +275,7 @@ impl<M: Model> Instance<M> {
         vrs: &[ValueReference],
         values: &[T],
         valid: impl Fn(&T) -> bool,
-        apply: impl Fn(&mut M, ValueReference, T) -> Result<(), super::ModelError>,
+        apply: impl Fn(&mut dyn Store, ValueReference, T) -> Option<Result<(), ModelError>>,
     ) -> Status {
         if let Err(s) = self.check(Call::Set, function) {
             return s;
@@ -284,7 +295,7 @@ impl<M: Model> Instance<M> {
                     var.name
                 ));
             }
-            if let Err(e) = apply(&mut self.model, vr, value) {
+            if let Err(e) = set_variable(&mut self.model, vr, |store| apply(store, vr, value)) {
                 return self.error(&format!(
                     "{function}: '{}' = {value:?} refused: {e}",
                     var.name
@@ -300,7 +311,7 @@ impl<M: Model> Instance<M> {
         family: Kind,
         vrs: &[ValueReference],
         values: &mut [T],
-        read: impl Fn(&mut M, ValueReference) -> Result<T, super::ModelError>,
+        read: impl Fn(&mut M, ValueReference) -> Result<T, ModelError>,
     ) -> Status {
         if let Err(s) = self.check(Call::Get, function) {
             return s;
@@ -325,11 +336,20 @@ impl<M: Model> Instance<M> {
             vrs,
             values,
             |x| x.is_finite(),
-            M::set_real,
+            |s, vr, x| s.set_real(vr, x),
         )
     }
     pub fn get_real(&mut self, vrs: &[ValueReference], values: &mut [f64]) -> Status {
-        self.get_each("fmi2GetReal", Kind::Real, vrs, values, M::get_real)
+        self.get_each(
+            "fmi2GetReal",
+            Kind::Real,
+            vrs,
+            values,
+            |m, vr| match stored_variable(m, |s| s.get_real(vr)) {
+                Some(x) => Ok(x),
+                None => m.get_real_output(vr),
+            },
+        )
     }
     pub fn set_integer(&mut self, vrs: &[ValueReference], values: &[i32]) -> Status {
         self.set_each(
@@ -338,11 +358,13 @@ impl<M: Model> Instance<M> {
             vrs,
             values,
             |_| true,
-            M::set_integer,
+            |s, vr, x| s.set_integer(vr, x),
         )
     }
     pub fn get_integer(&mut self, vrs: &[ValueReference], values: &mut [i32]) -> Status {
-        self.get_each("fmi2GetInteger", Kind::Integer, vrs, values, M::get_integer)
+        self.get_each("fmi2GetInteger", Kind::Integer, vrs, values, |m, vr| {
+            stored(stored_variable(m, |s| s.get_integer(vr)), vr)
+        })
     }
     pub fn set_boolean(&mut self, vrs: &[ValueReference], values: &[bool]) -> Status {
         self.set_each(
@@ -351,11 +373,13 @@ impl<M: Model> Instance<M> {
             vrs,
             values,
             |_| true,
-            M::set_boolean,
+            |s, vr, x| s.set_boolean(vr, x),
         )
     }
     pub fn get_boolean(&mut self, vrs: &[ValueReference], values: &mut [bool]) -> Status {
-        self.get_each("fmi2GetBoolean", Kind::Boolean, vrs, values, M::get_boolean)
+        self.get_each("fmi2GetBoolean", Kind::Boolean, vrs, values, |m, vr| {
+            stored(stored_variable(m, |s| s.get_boolean(vr)), vr)
+        })
     }
     pub fn set_string(&mut self, vrs: &[ValueReference], values: &[&str]) -> Status {
         self.set_each(
@@ -364,7 +388,7 @@ impl<M: Model> Instance<M> {
             vrs,
             values,
             |_| true,
-            |m, vr, s| m.set_string(vr, s),
+            |s, vr, x| s.set_string(vr, x),
         )
     }
 
@@ -378,11 +402,13 @@ impl<M: Model> Instance<M> {
         let mut texts = Vec::with_capacity(vrs.len());
         for &vr in vrs {
             let var = self.lookup(f, vr, Kind::String)?;
-            match self.model.get_string(vr) {
-                Ok(s) => {
-                    texts.push(std::ffi::CString::new(s.replace('\0', "")).unwrap_or_default())
+            match stored_variable(&self.model, |s| {
+                s.get_string(vr).map(|t| t.replace('\0', ""))
+            }) {
+                Some(s) => texts.push(std::ffi::CString::new(s).unwrap_or_default()),
+                None => {
+                    return Err(self.error(&format!("{f}: '{}': not a stored String", var.name)));
                 }
-                Err(e) => return Err(self.error(&format!("{f}: '{}': {e}", var.name))),
             }
         }
         self.strings = texts;
@@ -453,46 +479,63 @@ impl<M: Model> Instance<M> {
     }
 
     fn state_bytes(&self) -> Vec<u8> {
-        bytes::frame(M::GUID, |w| {
-            w.u32(self.state.code());
-            w.f64(self.time);
-            w.opt_f64(self.stop_time);
-            w.opt_f64(self.tolerance);
-            self.model.save(w);
-        })
+        let frame = Frame {
+            life_cycle: self.state.code(),
+            time: self.time,
+            stop_time: self.stop_time,
+            tolerance: self.tolerance,
+            model: self.model.snapshot(),
+        };
+        snapshot::frame(M::MODEL_IDENTIFIER, M::GUID, &frame)
     }
 
-    /// Decodes state bytes without touching the instance.
+    /// Decodes state bytes without touching the instance, and checks them as a whole: the
+    /// experiment as `fmi2SetupExperiment` would, the model as its setters and initialization
+    /// would, and the life-cycle state against the model's own.
     fn decode(bytes: &[u8]) -> Result<Saved<M>, ModelError> {
-        let mut r: Reader = bytes::unframe(M::GUID, bytes)?;
-        let code = r.u32("life-cycle state")?;
+        let frame: Frame<M::Snapshot> = snapshot::unframe(M::MODEL_IDENTIFIER, M::GUID, bytes)?;
+        let code = frame.life_cycle;
         let state = State::from_code(code).ok_or_else(|| {
             ModelError(format!(
                 "FMU state holds an unknown life-cycle state {code}"
             ))
         })?;
-        let time = r.finite("time")?;
-        let stop_time = r.opt_f64("stop time")?;
-        let tolerance = r.opt_f64("tolerance")?;
-        // The same rules as fmi2SetupExperiment's.
-        if let Some(stop) = stop_time
+        if !frame.time.is_finite() {
+            return Err(ModelError(format!(
+                "FMU state holds the time {}",
+                frame.time
+            )));
+        }
+        if let Some(stop) = frame.stop_time
             && !stop.is_finite()
         {
             return Err(ModelError(format!("FMU state holds the stop time {stop}")));
         }
-        if let Some(tol) = tolerance
+        if let Some(tol) = frame.tolerance
             && !(tol.is_finite() && tol > 0.0 && tol < 1.0)
         {
             return Err(ModelError(format!("FMU state holds the tolerance {tol}")));
         }
-        let mut model = M::new();
-        model.load(&mut r)?;
-        r.finished()?;
+        let model = M::restore(frame.model)?;
+        let stepping = matches!(
+            state,
+            State::StepComplete | State::StepFailed | State::Terminated | State::Error
+        );
+        if model.initialized() != stepping {
+            return Err(ModelError(format!(
+                "FMU state holds the life-cycle state {state}, but its model is {}",
+                if model.initialized() {
+                    "initialized"
+                } else {
+                    "not initialized"
+                }
+            )));
+        }
         Ok(Saved {
             state,
-            time,
-            stop_time,
-            tolerance,
+            time: frame.time,
+            stop_time: frame.stop_time,
+            tolerance: frame.tolerance,
             model,
         })
     }
@@ -566,4 +609,9 @@ impl<M: Model> Instance<M> {
             "{function}: {kind:?} is not available: this slave steps synchronously and never returns fmi2Pending"
         ))
     }
+}
+
+/// A stored variable's value, or the error for a value reference that is none.
+fn stored<T>(value: Option<T>, vr: ValueReference) -> Result<T, ModelError> {
+    value.ok_or_else(|| ModelError(format!("value reference {vr} is not a stored variable")))
 }

@@ -647,9 +647,9 @@ macro_rules! export_fmi2 {
         #[allow(non_snake_case)]
         mod fmi2_entry_points {
             use super::*;
-            use $crate::fmi2::abi;
-            use $crate::fmi2::instance::Instance;
-            use $crate::fmi2::state::Call;
+            use $crate::abi;
+            use $crate::instance::Instance;
+            use $crate::state::Call;
             use $crate::fmi::fmi2::binding::*;
             use std::ffi::c_char;
             type M = $model;

@@ -1,24 +1,17 @@
 //! The plant: the shuttle on the folded-beam suspension, m ẍ + c ẋ + k_NF(x) = F (the paper's
 //! Eq. 18), integrated with the force held over each communication step (by the Taylor-series
-//! method of [`crate::ode::taylor`]: one evaluation of k_NF and its derivatives per step), and the slider–crank
+//! method of [`compliant_physics::ode::taylor`]: one evaluation of k_NF and its derivatives per step), and the slider–crank
 //! that turns the shuttle's travel x into the crank angle θ.
 
-use crate::fmi2::bytes::{Reader, Writer};
-use crate::fmi2::{Experiment, Model, ModelError, StepError, ValueReference, variables};
-use crate::mechanism::MechanismParameters;
-use crate::ode::taylor::Oscillator;
-use crate::ode::{StopReason, TaylorOscillator, Tolerance, Work};
-use crate::physics::slider_crank::SliderCrank;
-use crate::physics::suspension::Suspension;
-use crate::physics::{PhysicsError, SpringForce, SpringJet};
+use crate::interface::{self, Inputs, Output, Parameters};
+use compliant_physics::MechanismParameters;
+use compliant_physics::ode::taylor::Oscillator;
+use compliant_physics::ode::{StopReason, TaylorOscillator, Tolerance, Work};
+use compliant_physics::physics::slider_crank::SliderCrank;
+use compliant_physics::physics::suspension::Suspension;
+use compliant_physics::physics::{PhysicsError, SpringForce, SpringJet};
+use fmi2_slave::{Experiment, Model, ModelError, StepError, ValueReference};
 use nalgebra::Vector2;
-
-/// The interface generated from `modelDescription/CompliantMechanism.xml`.
-pub mod interface {
-    use crate::fmi2::{Causality, Initial, Kind, Start, Variability, Variable};
-    include!(concat!(env!("OUT_DIR"), "/CompliantMechanism.rs"));
-}
-use interface::vr;
 
 /// The largest damping ratio ζ = c / (2 √(K m)) the plant takes (K the small-deflection
 /// stiffness). The explicit Taylor steps cannot be much longer than the damping time m/c, so a
@@ -132,14 +125,8 @@ struct Running {
 /// The CompliantMechanism model.
 #[derive(Debug, Clone)]
 pub struct Plant {
-    parameters: MechanismParameters,
-    /// Initial displacement [m] and velocity [m/s].
-    x0: f64,
-    v0: f64,
-    /// Ultimate tensile strength [Pa]: a warning beyond it.
-    sigma_ult: f64,
-    /// Actuator force [N], held over a step.
-    f: f64,
+    parameters: Parameters,
+    inputs: Inputs,
     /// State (x [m], v [m/s]).
     y: Vector2<f64>,
     tolerance: f64,
@@ -154,12 +141,21 @@ pub struct Plant {
     pub work: Work,
 }
 
-impl Plant {
-    fn table_name(vr: ValueReference) -> &'static str {
-        variables::find_indexed(interface::VARIABLES, interface::VR_INDEX, vr)
-            .map_or("?", |v| v.name)
-    }
+/// What an FMU state holds of the plant.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct PlantSnapshot {
+    parameters: Parameters,
+    inputs: Inputs,
+    /// (x [m], v [m/s]).
+    y: [f64; 2],
+    tolerance: f64,
+    overstressed: bool,
+    beyond_stroke: bool,
+    /// The integrator's next step [s], once initialization has ended.
+    integrator_step: Option<f64>,
+}
 
+impl Plant {
     /// Integrator tolerances: relative, with an absolute floor far below any motion of
     /// interest (a cantilever deflection u = 1e-5, and the velocity of that motion at ω_n), so
     /// small vibrations get the requested accuracy too.
@@ -174,13 +170,25 @@ impl Plant {
         TaylorOscillator::new(tolerance, 0.02 * std::f64::consts::TAU / omega)
     }
 
+    /// The rules each parameter obeys whatever the others are.
+    fn check_fields(p: &Parameters) -> Result<(), ModelError> {
+        p.mechanism.check()?;
+        if p.sigma_ult.is_nan() || p.sigma_ult <= 0.0 {
+            return Err(ModelError(format!(
+                "sigma_ult = {:e} must be > 0",
+                p.sigma_ult
+            )));
+        }
+        Ok(())
+    }
+
     /// Fixes the mechanism from the parameters (initialization ends, or a state is loaded).
     fn start(&mut self) -> Result<Running, ModelError> {
-        let mechanism = Mechanism::build(&self.parameters)?;
+        let mechanism = Mechanism::build(&self.parameters.mechanism)?;
         Ok(Running {
             mechanism,
             integrator: Self::integrator(self.tolerance, &mechanism),
-            x_sigma: mechanism.x_at_stress(self.sigma_ult),
+            x_sigma: mechanism.x_at_stress(self.parameters.sigma_ult),
         })
     }
 
@@ -191,7 +199,7 @@ impl Plant {
         let outputs = match &self.running {
             Some(run) => run.mechanism.outputs(&self.y)?,
             // In initialization mode the outputs follow the parameters as they are set.
-            None => return Ok(Mechanism::build(&self.parameters)?.outputs(&self.y)?),
+            None => return Ok(Mechanism::build(&self.parameters.mechanism)?.outputs(&self.y)?),
         };
         self.outputs = Some(outputs);
         Ok(outputs)
@@ -209,7 +217,7 @@ impl Plant {
             let sigma = run.mechanism.suspension.stress(x).unwrap_or(f64::NAN);
             warnings.push(format!(
                 "sigma = {sigma:.4e} Pa exceeds sigma_ult = {:.4e} Pa at t = {t:e} s (x = {x:.4e} m)",
-                self.sigma_ult
+                self.parameters.sigma_ult
             ));
         }
         self.overstressed = over;
@@ -224,19 +232,17 @@ impl Plant {
 }
 
 impl Model for Plant {
-    crate::model_interface!(interface);
+    fmi2_slave::model_interface!(interface);
+    type Parameters = Parameters;
+    type Inputs = Inputs;
+    type Snapshot = PlantSnapshot;
 
     fn new() -> Self {
-        let table = interface::VARIABLES;
-        let start = |name| variables::start_real(table, name);
-        let (x0, v0) = (start("x0"), start("v0"));
+        let parameters = Parameters::default();
         Plant {
-            parameters: MechanismParameters::defaults(table),
-            x0,
-            v0,
-            sigma_ult: start("sigma_ult"),
-            f: start("F"),
-            y: Vector2::new(x0, v0),
+            y: Vector2::new(parameters.x0, parameters.v0),
+            parameters,
+            inputs: Inputs::default(),
             tolerance: Self::DEFAULT_TOLERANCE,
             running: None,
             outputs: None,
@@ -246,71 +252,43 @@ impl Model for Plant {
         }
     }
 
-    fn set_real(&mut self, vr: ValueReference, value: f64) -> Result<(), ModelError> {
-        match vr {
-            vr::F => self.f = value,
-            vr::x0 => {
-                self.x0 = value;
-                self.y[0] = value;
-            }
-            vr::v0 => {
-                self.v0 = value;
-                self.y[1] = value;
-            }
-            vr::sigma_ult if value <= 0.0 => {
-                return Err(ModelError("sigma_ult must be > 0".into()));
-            }
-            vr::sigma_ult => self.sigma_ult = value,
-            _ => {
-                return self
-                    .parameters
-                    .set_real(Self::table_name(vr), value)
-                    .unwrap_or_else(|| {
-                        Err(ModelError(format!("value reference {vr} is not settable")))
-                    });
-            }
+    fn parameters(&self) -> &Parameters {
+        &self.parameters
+    }
+    fn inputs(&self) -> &Inputs {
+        &self.inputs
+    }
+    fn inputs_mut(&mut self) -> &mut Inputs {
+        &mut self.inputs
+    }
+
+    fn check_parameter(p: &Parameters, _vr: ValueReference) -> Result<(), ModelError> {
+        Self::check_fields(p)
+    }
+
+    fn set_parameters(&mut self, parameters: Parameters) {
+        // Until initialization ends the state follows the initial values as they are set.
+        if self.running.is_none() {
+            self.y = Vector2::new(parameters.x0, parameters.v0);
         }
-        Ok(())
+        self.parameters = parameters;
+        self.outputs = None;
     }
 
-    fn get_real(&mut self, vr: ValueReference) -> Result<f64, ModelError> {
-        match vr {
-            vr::x => return Ok(self.y[0]),
-            vr::v => return Ok(self.y[1]),
-            vr::theta | vr::F_spring | vr::u_beam | vr::sigma => {
-                let o = self.current_outputs()?;
-                return Ok(match vr {
-                    vr::theta => o.theta,
-                    vr::F_spring => o.f_spring,
-                    vr::u_beam => o.u_beam,
-                    _ => o.sigma,
-                });
-            }
-            vr::F => return Ok(self.f),
-            vr::x0 => return Ok(self.x0),
-            vr::v0 => return Ok(self.v0),
-            vr::sigma_ult => return Ok(self.sigma_ult),
-            _ => {}
-        }
-        self.parameters
-            .get_real(Self::table_name(vr))
-            .ok_or_else(|| ModelError(format!("value reference {vr} is not a Real of this model")))
-    }
-
-    fn set_integer(&mut self, vr: ValueReference, value: i32) -> Result<(), ModelError> {
-        self.parameters
-            .set_integer(Self::table_name(vr), value)
-            .unwrap_or_else(|| Err(ModelError(format!("value reference {vr} is not settable"))))
-    }
-
-    fn get_integer(&mut self, vr: ValueReference) -> Result<i32, ModelError> {
-        self.parameters
-            .get_integer(Self::table_name(vr))
-            .ok_or_else(|| {
-                ModelError(format!(
-                    "value reference {vr} is not an Integer of this model"
-                ))
-            })
+    fn get_real_output(&mut self, vr: ValueReference) -> Result<f64, ModelError> {
+        let Some(output) = Output::of(vr) else {
+            return Err(ModelError(format!(
+                "value reference {vr} is not a Real of this model"
+            )));
+        };
+        Ok(match output {
+            Output::x => self.y[0],
+            Output::v => self.y[1],
+            Output::theta => self.current_outputs()?.theta,
+            Output::F_spring => self.current_outputs()?.f_spring,
+            Output::u_beam => self.current_outputs()?.u_beam,
+            Output::sigma => self.current_outputs()?.sigma,
+        })
     }
 
     fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
@@ -320,7 +298,7 @@ impl Model for Plant {
 
     fn exit_initialization(&mut self) -> Result<(), ModelError> {
         let run = self.start()?;
-        let y = Vector2::new(self.x0, self.v0);
+        let y = Vector2::new(self.parameters.x0, self.parameters.v0);
         let outputs = run
             .mechanism
             .outputs(&y)
@@ -333,52 +311,61 @@ impl Model for Plant {
         Ok(())
     }
 
-    fn save(&self, w: &mut Writer) {
-        self.parameters.save(w);
-        for x in [
-            self.x0,
-            self.v0,
-            self.sigma_ult,
-            self.f,
-            self.y[0],
-            self.y[1],
-            self.tolerance,
-        ] {
-            w.f64(x);
-        }
-        w.bool(self.overstressed);
-        w.bool(self.beyond_stroke);
-        w.opt_f64(self.running.map(|run| run.integrator.h_next));
+    fn initialized(&self) -> bool {
+        self.running.is_some()
     }
 
-    fn load(&mut self, r: &mut Reader) -> Result<(), ModelError> {
-        self.parameters.load(r)?;
-        for vr in [vr::x0, vr::v0, vr::sigma_ult, vr::F] {
-            let x = r.finite(Self::table_name(vr))?;
-            self.set_real(vr, x)?;
+    fn snapshot(&self) -> PlantSnapshot {
+        PlantSnapshot {
+            parameters: self.parameters.clone(),
+            inputs: self.inputs,
+            y: [self.y[0], self.y[1]],
+            tolerance: self.tolerance,
+            overstressed: self.overstressed,
+            beyond_stroke: self.beyond_stroke,
+            integrator_step: self.running.map(|run| run.integrator.h_next),
         }
-        self.y = Vector2::new(r.finite("x")?, r.finite("v")?);
-        let tolerance = r.finite("tolerance")?;
-        if !(tolerance > 0.0 && tolerance < 1.0) {
+    }
+
+    fn restore(s: PlantSnapshot) -> Result<Self, ModelError> {
+        Self::check_fields(&s.parameters)?;
+        let finite = |what: &str, x: f64| {
+            if x.is_finite() {
+                Ok(x)
+            } else {
+                Err(ModelError(format!("FMU state holds the {what} {x}")))
+            }
+        };
+        finite("input F", s.inputs.F)?;
+        for (what, x) in [("x0", s.parameters.x0), ("v0", s.parameters.v0)] {
+            finite(what, x)?;
+        }
+        let y = Vector2::new(finite("x", s.y[0])?, finite("v", s.y[1])?);
+        if !(s.tolerance > 0.0 && s.tolerance < 1.0) {
             return Err(ModelError(format!(
-                "FMU state holds the tolerance {tolerance}"
+                "FMU state holds the tolerance {}",
+                s.tolerance
             )));
         }
-        self.tolerance = tolerance;
-        self.overstressed = r.bool("overstressed")?;
-        self.beyond_stroke = r.bool("beyond_stroke")?;
-        if let Some(h_next) = r.opt_f64("integrator step")? {
+        let mut plant = Plant::new();
+        plant.parameters = s.parameters;
+        plant.inputs = s.inputs;
+        plant.y = y;
+        plant.tolerance = s.tolerance;
+        plant.overstressed = s.overstressed;
+        plant.beyond_stroke = s.beyond_stroke;
+        if let Some(h_next) = s.integrator_step {
             if !(h_next.is_finite() && h_next >= 0.0) {
                 return Err(ModelError(format!(
                     "FMU state holds the integrator step {h_next}"
                 )));
             }
-            let mut run = self.start()?;
+            let mut run = plant.start()?;
             run.integrator.h_next = h_next;
-            run.mechanism.outputs(&self.y)?;
-            self.running = Some(run);
+            run.mechanism.outputs(&plant.y)?;
+            plant.running = Some(run);
         }
-        Ok(())
+        Ok(plant)
     }
 
     fn do_step(&mut self, t: f64, h: f64, warnings: &mut Vec<String>) -> Result<(), StepError> {
@@ -389,7 +376,7 @@ impl Model for Plant {
         let oscillator = Oscillator {
             m: mech.m,
             c: mech.c,
-            f: self.f,
+            f: self.inputs.F,
         };
         let jet = |x: f64| mech.suspension.spring_jet(x);
         let result = run
@@ -423,6 +410,18 @@ impl Model for Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::interface::vr;
+
+    fn set_real(p: &mut Plant, vr: ValueReference, x: f64) -> Result<(), ModelError> {
+        fmi2_slave::set_variable(p, vr, |s| s.set_real(vr, x))
+    }
+
+    fn get_real(p: &mut Plant, vr: ValueReference) -> Result<f64, ModelError> {
+        match fmi2_slave::stored_variable(p, |s| s.get_real(vr)) {
+            Some(x) => Ok(x),
+            None => p.get_real_output(vr),
+        }
+    }
 
     fn initialized() -> Plant {
         let mut p = Plant::new();
@@ -438,15 +437,15 @@ mod tests {
     #[test]
     fn defaults_come_from_the_model_description() {
         let p = Plant::new();
-        assert_eq!(p.parameters.m, 4.025e-12);
-        assert_eq!(p.parameters.n_series, 4);
-        assert_eq!(p.sigma_ult, 9.3e8);
+        assert_eq!(p.parameters.mechanism.m, 4.025e-12);
+        assert_eq!(p.parameters.mechanism.n_series, 4);
+        assert_eq!(p.parameters.sigma_ult, 9.3e8);
     }
 
     #[test]
     fn constant_force_settles_at_the_static_deflection() {
         let mut p = Plant::new();
-        p.set_real(vr::c, 2e-5).unwrap(); // heavily damped
+        set_real(&mut p, vr::c, 2e-5).unwrap(); // heavily damped
         p.enter_initialization(Experiment {
             tolerance: 1e-10,
             start_time: 0.0,
@@ -454,12 +453,12 @@ mod tests {
         .unwrap();
         p.exit_initialization().unwrap();
         let force = 116.61e-6; // physics.md §3: holds 37.72 µm on the exact elastica
-        p.set_real(vr::F, force).unwrap();
+        set_real(&mut p, vr::F, force).unwrap();
         let mut w = Vec::new();
         for k in 0..2000 {
             p.do_step(k as f64 * 1e-6, 1e-6, &mut w).unwrap();
         }
-        let x = p.get_real(vr::x).unwrap();
+        let x = get_real(&mut p, vr::x).unwrap();
         assert!((x - 37.72e-6).abs() < 0.01e-6, "x = {x}");
     }
 
@@ -467,7 +466,7 @@ mod tests {
     fn damping_is_taken_up_to_a_damping_ratio_of_1e4() {
         let start = |c: f64| {
             let mut p = Plant::new();
-            p.set_real(vr::c, c).unwrap();
+            set_real(&mut p, vr::c, c).unwrap();
             p.enter_initialization(Experiment {
                 tolerance: 1e-10,
                 start_time: 0.0,
@@ -475,19 +474,19 @@ mod tests {
             .unwrap();
             p.exit_initialization().map(|()| p)
         };
-        let defaults = Plant::new().parameters;
+        let defaults = Plant::new().parameters.mechanism;
         let k = defaults.suspension().unwrap().linear_stiffness();
         let c_max = 1e4 * 2.0 * (k * defaults.m).sqrt();
         // just below: a 20 ns step goes through, at the damped motion's pace
         let mut p = start(0.99 * c_max).expect("accepted");
-        p.set_real(vr::F, 100e-6).unwrap();
+        set_real(&mut p, vr::F, 100e-6).unwrap();
         let mut w = Vec::new();
         for k in 0..50 {
             p.do_step(k as f64 * 2e-8, 2e-8, &mut w).unwrap();
         }
         assert!(p.work.accepted < 50 * 200, "{:?}", p.work); // about 100 per step
         // the creep under F: x ≈ F t / c
-        let x = p.get_real(vr::x).unwrap();
+        let x = get_real(&mut p, vr::x).unwrap();
         assert!(
             (x - 100e-6 * 1e-6 / (0.99 * c_max)).abs() < 1e-3 * x,
             "x = {x}"
@@ -503,7 +502,7 @@ mod tests {
     #[test]
     fn running_past_the_range_is_discarded_with_a_finite_state() {
         let mut p = initialized();
-        p.set_real(vr::F, 1.0).unwrap(); // far beyond any deflection the beams can take
+        set_real(&mut p, vr::F, 1.0).unwrap(); // far beyond any deflection the beams can take
         let mut w = Vec::new();
         let mut t = 0.0;
         let outcome = loop {
@@ -523,16 +522,15 @@ mod tests {
     #[test]
     fn a_saved_state_continues_bit_for_bit() {
         let mut p = initialized();
-        p.set_real(vr::F, 300e-6).unwrap();
+        set_real(&mut p, vr::F, 300e-6).unwrap();
         let mut w = Vec::new();
         for k in 0..50 {
             p.do_step(k as f64 * 2e-8, 2e-8, &mut w).unwrap();
         }
-        let bytes = crate::fmi2::bytes::frame(Plant::GUID, |out| p.save(out));
-        let mut copy = Plant::new();
-        let mut reader = crate::fmi2::bytes::unframe(Plant::GUID, &bytes).unwrap();
-        copy.load(&mut reader).unwrap();
-        reader.finished().unwrap();
+        let bytes =
+            fmi2_slave::snapshot::frame(Plant::MODEL_IDENTIFIER, Plant::GUID, &p.snapshot());
+        let saved = fmi2_slave::snapshot::unframe(Plant::MODEL_IDENTIFIER, Plant::GUID, &bytes);
+        let mut copy = Plant::restore(saved.unwrap()).unwrap();
         for k in 50..150 {
             let t = k as f64 * 2e-8;
             p.do_step(t, 2e-8, &mut w).unwrap();
@@ -541,15 +539,15 @@ mod tests {
         assert_eq!(p.y[0].to_bits(), copy.y[0].to_bits());
         assert_eq!(p.y[1].to_bits(), copy.y[1].to_bits());
         assert_eq!(
-            p.get_real(vr::sigma).unwrap().to_bits(),
-            copy.get_real(vr::sigma).unwrap().to_bits()
+            get_real(&mut p, vr::sigma).unwrap().to_bits(),
+            get_real(&mut copy, vr::sigma).unwrap().to_bits()
         );
     }
 
     #[test]
     fn the_stress_warning_comes_once_per_excursion() {
         let mut p = Plant::new();
-        p.set_real(vr::c, 2e-5).unwrap(); // overdamped: one excursion
+        set_real(&mut p, vr::c, 2e-5).unwrap(); // overdamped: one excursion
         p.enter_initialization(Experiment {
             tolerance: 1e-10,
             start_time: 0.0,
@@ -558,7 +556,7 @@ mod tests {
         p.exit_initialization().unwrap();
         let x_sigma = p.running.unwrap().x_sigma;
         let sigma = |x: f64| p.running.unwrap().mechanism.suspension.stress(x).unwrap();
-        assert!((sigma(x_sigma) - p.sigma_ult).abs() < 1e-6 * p.sigma_ult);
+        assert!((sigma(x_sigma) - p.parameters.sigma_ult).abs() < 1e-6 * p.parameters.sigma_ult);
         let mut w = Vec::new();
         let beyond = 1.2
             * p.running
@@ -567,7 +565,7 @@ mod tests {
                 .suspension
                 .spring_force(x_sigma)
                 .unwrap();
-        p.set_real(vr::F, beyond).unwrap();
+        set_real(&mut p, vr::F, beyond).unwrap();
         for k in 0..400 {
             p.do_step(k as f64 * 1e-7, 1e-7, &mut w).unwrap();
         }

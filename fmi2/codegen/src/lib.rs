@@ -1,0 +1,794 @@
+//! Reads a hand-written FMI 2.0 `modelDescription.xml` at build time and writes the typed Rust
+//! interface of its model, so every fact of the interface is written once, in the XML:
+//!
+//! - the identifier, GUID, log categories and default experiment as constants;
+//! - `vr::NAME`, the value reference of each variable, and `start::NAME`, its start value;
+//! - `VARIABLES`, the table the FMI layer checks every call against, and its index `VR_INDEX`;
+//! - `Parameters` and `Inputs`: one typed field per parameter / input, with `Default` from the
+//!   start values and `fmi2_slave::Store` (get and set by value reference) implemented;
+//! - `Output`: one variant per output and calculated parameter, for an exhaustive `match`;
+//! - one Rust enum per `Enumeration` type, or a mapping onto an enum the model already has.
+//!
+//! Renaming, retyping or removing a variable in the XML changes these items, so the model that
+//! uses them no longer compiles: nothing is looked up by name at run time.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Debug, Deserialize)]
+struct ModelDescription {
+    #[serde(rename = "@guid")]
+    guid: String,
+    #[serde(rename = "CoSimulation")]
+    co_simulation: CoSimulation,
+    #[serde(rename = "TypeDefinitions", default)]
+    type_definitions: Option<TypeDefinitions>,
+    #[serde(rename = "LogCategories", default)]
+    log_categories: Option<LogCategories>,
+    #[serde(rename = "DefaultExperiment")]
+    default_experiment: DefaultExperiment,
+    #[serde(rename = "ModelVariables")]
+    model_variables: ModelVariables,
+}
+
+#[derive(Debug, Deserialize)]
+struct CoSimulation {
+    #[serde(rename = "@modelIdentifier")]
+    model_identifier: String,
+}
+
+#[derive(Debug, Deserialize)]
+struct TypeDefinitions {
+    #[serde(rename = "SimpleType", default)]
+    simple_types: Vec<SimpleType>,
+}
+
+#[derive(Debug, Deserialize)]
+struct SimpleType {
+    #[serde(rename = "@name")]
+    name: String,
+    #[serde(rename = "@description", default)]
+    description: String,
+    #[serde(rename = "Enumeration", default)]
+    enumeration: Option<EnumerationType>,
+}
+
+#[derive(Debug, Deserialize)]
+struct EnumerationType {
+    #[serde(rename = "Item", default)]
+    items: Vec<Item>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Item {
+    #[serde(rename = "@name")]
+    name: String,
+    #[serde(rename = "@value")]
+    value: i32,
+    #[serde(rename = "@description", default)]
+    description: String,
+}
+
+#[derive(Debug, Deserialize)]
+struct LogCategories {
+    #[serde(rename = "Category", default)]
+    categories: Vec<Category>,
+}
+
+#[derive(Debug, Deserialize)]
+struct Category {
+    #[serde(rename = "@name")]
+    name: String,
+}
+
+#[derive(Debug, Deserialize)]
+struct DefaultExperiment {
+    #[serde(rename = "@tolerance")]
+    tolerance: f64,
+    #[serde(rename = "@stepSize")]
+    step_size: f64,
+}
+
+#[derive(Debug, Deserialize)]
+struct ModelVariables {
+    #[serde(rename = "ScalarVariable", default)]
+    variables: Vec<ScalarVariable>,
+}
+
+#[derive(Debug, Deserialize)]
+struct ScalarVariable {
+    #[serde(rename = "@name")]
+    name: String,
+    #[serde(rename = "@valueReference")]
+    value_reference: u32,
+    #[serde(rename = "@description", default)]
+    description: String,
+    #[serde(rename = "@causality", default = "local")]
+    causality: String,
+    #[serde(rename = "@variability", default = "continuous")]
+    variability: String,
+    #[serde(rename = "@initial", default)]
+    initial: Option<String>,
+    #[serde(rename = "Real", default)]
+    real: Option<TypeAttributes>,
+    #[serde(rename = "Integer", default)]
+    integer: Option<TypeAttributes>,
+    #[serde(rename = "Enumeration", default)]
+    enumeration: Option<TypeAttributes>,
+    #[serde(rename = "Boolean", default)]
+    boolean: Option<TypeAttributes>,
+    #[serde(rename = "String", default)]
+    string: Option<TypeAttributes>,
+}
+
+#[derive(Debug, Deserialize)]
+struct TypeAttributes {
+    #[serde(rename = "@start", default)]
+    start: Option<String>,
+    #[serde(rename = "@declaredType", default)]
+    declared_type: Option<String>,
+    #[serde(rename = "@unit", default)]
+    unit: Option<String>,
+}
+
+fn local() -> String {
+    "local".into()
+}
+fn continuous() -> String {
+    "continuous".into()
+}
+
+/// `snake_case` or `lowerCamel` → `UpperCamel`.
+fn camel(word: &str) -> String {
+    word.split('_')
+        .map(|part| {
+            let mut chars = part.chars();
+            match chars.next() {
+                Some(first) => first.to_uppercase().chain(chars).collect(),
+                None => String::new(),
+            }
+        })
+        .collect()
+}
+
+/// Parameters that live in a struct the model already has (shared by several models, say)
+/// instead of as fields of `Parameters` itself.
+#[derive(Debug, Clone)]
+pub struct Group {
+    /// The field of `Parameters` that holds the struct.
+    pub field: &'static str,
+    /// Path of the struct's type; it must have exactly the `members`' fields, all public.
+    pub rust_type: &'static str,
+    /// (variable name in the XML, field name in the struct).
+    pub members: &'static [(&'static str, &'static str)],
+}
+
+/// What the generator is told beyond the XML: groups of parameters and the Rust enums that
+/// stand for `Enumeration` types.
+#[derive(Debug, Clone, Default)]
+pub struct Generator {
+    groups: Vec<Group>,
+    /// `SimpleType` name → path of an existing Rust enum whose variants are the items' names
+    /// in UpperCamel case (`rational_fit` → `RationalFit`).
+    enumerations: BTreeMap<String, String>,
+}
+
+/// The base type of a variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Base {
+    Real,
+    Integer,
+    Enumeration,
+    Boolean,
+    String,
+}
+
+impl Base {
+    fn name(self) -> &'static str {
+        match self {
+            Base::Real => "Real",
+            Base::Integer => "Integer",
+            Base::Enumeration => "Enumeration",
+            Base::Boolean => "Boolean",
+            Base::String => "String",
+        }
+    }
+}
+
+/// A variable as the generator needs it.
+struct Var<'a> {
+    sv: &'a ScalarVariable,
+    base: Base,
+    attrs: &'a TypeAttributes,
+    /// The Rust path of the field that stores it (`mechanism.e`, `Kp`).
+    field: String,
+}
+
+impl Generator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Stores the `members` in a field `field` of type `rust_type`.
+    pub fn group(mut self, group: Group) -> Self {
+        self.groups.push(group);
+        self
+    }
+
+    /// Uses the existing Rust enum `rust_type` for the `Enumeration` type `declared_type`.
+    pub fn enumeration(mut self, declared_type: &str, rust_type: &str) -> Self {
+        self.enumerations
+            .insert(declared_type.to_string(), rust_type.to_string());
+        self
+    }
+
+    /// For a build script: reads `xml_path` (relative to the crate), writes
+    /// `$OUT_DIR/interface.rs`, and tells cargo to rerun when the XML changes. A malformed
+    /// description stops the build with a message naming the file and the variable.
+    pub fn build(&self, xml_path: &str) {
+        println!("cargo:rerun-if-changed={xml_path}");
+        let xml = std::fs::read_to_string(xml_path)
+            .unwrap_or_else(|e| panic!("cannot read {xml_path}: {e}"));
+        let code = self
+            .generate(&xml, xml_path)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let out = std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR");
+        std::fs::write(Path::new(&out).join("interface.rs"), code)
+            .expect("write the generated interface");
+    }
+
+    /// Parses the model description `xml` and returns the Rust source of its interface.
+    pub fn generate(&self, xml: &str, origin: &str) -> Result<String, String> {
+        let md: ModelDescription =
+            serde_xml_rs::from_str(xml).map_err(|e| format!("{origin}: cannot parse: {e}"))?;
+        let types: BTreeMap<&str, &SimpleType> = md
+            .type_definitions
+            .iter()
+            .flat_map(|t| &t.simple_types)
+            .map(|t| (t.name.as_str(), t))
+            .collect();
+        let mut group_of: BTreeMap<&str, (&Group, &str)> = BTreeMap::new();
+        for g in &self.groups {
+            for (xml_name, field) in g.members {
+                group_of.insert(xml_name, (g, field));
+            }
+        }
+        let mut vars = Vec::new();
+        let mut seen = BTreeMap::new();
+        for sv in &md.model_variables.variables {
+            if let Some(other) = seen.insert(sv.value_reference, sv.name.as_str()) {
+                return Err(format!(
+                    "{origin}: valueReference {} is used by both '{other}' and '{}'",
+                    sv.value_reference, sv.name
+                ));
+            }
+            let (base, attrs) = match (
+                &sv.real,
+                &sv.integer,
+                &sv.enumeration,
+                &sv.boolean,
+                &sv.string,
+            ) {
+                (Some(a), None, None, None, None) => (Base::Real, a),
+                (None, Some(a), None, None, None) => (Base::Integer, a),
+                (None, None, Some(a), None, None) => (Base::Enumeration, a),
+                (None, None, None, Some(a), None) => (Base::Boolean, a),
+                (None, None, None, None, Some(a)) => (Base::String, a),
+                _ => {
+                    return Err(format!(
+                        "{origin}: '{}' needs exactly one type element",
+                        sv.name
+                    ));
+                }
+            };
+            let field = match group_of.remove(sv.name.as_str()) {
+                Some((g, f)) if sv.causality == "parameter" => format!("{}.{f}", g.field),
+                Some(_) => {
+                    return Err(format!(
+                        "{origin}: '{}' is in a parameter group but is a {}",
+                        sv.name, sv.causality
+                    ));
+                }
+                None => sv.name.clone(),
+            };
+            vars.push(Var {
+                sv,
+                base,
+                attrs,
+                field,
+            });
+        }
+        if let Some((name, (g, _))) = group_of.into_iter().next() {
+            return Err(format!(
+                "{origin}: the group '{}' ({}) expects a parameter '{name}', which the model description does not declare",
+                g.field, g.rust_type
+            ));
+        }
+
+        let mut out = String::new();
+        self.write_header(&mut out, &md, origin);
+        write_value_references(&mut out, &vars);
+        write_starts(&mut out, &vars, origin)?;
+        write_table(&mut out, &vars, &seen);
+        let enums = self.write_enumerations(&mut out, &vars, &types, origin)?;
+        self.write_store(
+            &mut out,
+            "Parameters",
+            "The parameters, as set.",
+            &vars,
+            &enums,
+            |v| v.sv.causality == "parameter",
+        )?;
+        self.write_store(
+            &mut out,
+            "Inputs",
+            "The inputs, as set.",
+            &vars,
+            &enums,
+            |v| v.sv.causality == "input",
+        )?;
+        write_outputs(&mut out, &vars);
+        Ok(out)
+    }
+
+    fn write_header(&self, out: &mut String, md: &ModelDescription, origin: &str) {
+        let id = &md.co_simulation.model_identifier;
+        let categories: Vec<&str> = md
+            .log_categories
+            .iter()
+            .flat_map(|c| &c.categories)
+            .map(|c| c.name.as_str())
+            .collect();
+        let de = &md.default_experiment;
+        let _ = write!(
+            out,
+            "// Generated by fmi2_codegen from {origin}. Do not edit.\n\
+             #[allow(unused_imports)]\n\
+             use ::fmi2_slave::{{Causality, Initial, Kind, ModelError, Start, Store, ValueReference, Variability, Variable}};\n\n\
+             /// The `modelIdentifier` (name of the binary).\n\
+             pub const MODEL_IDENTIFIER: &str = {id:?};\n\
+             /// The `guid` that `fmi2Instantiate` must be given.\n\
+             pub const GUID: &str = {:?};\n\
+             /// The declared `LogCategories`.\n\
+             pub const LOG_CATEGORIES: &[&str] = &{categories:?};\n\
+             /// `DefaultExperiment/@tolerance`: used when the master defines none.\n\
+             pub const DEFAULT_TOLERANCE: f64 = {:?};\n\
+             /// `DefaultExperiment/@stepSize` [s].\n\
+             pub const DEFAULT_STEP_SIZE: f64 = {:?};\n\n",
+            md.guid, de.tolerance, de.step_size
+        );
+    }
+
+    /// Writes the enums for the `Enumeration` types the variables use; returns, per type
+    /// name, the Rust path and the items.
+    fn write_enumerations<'a>(
+        &self,
+        out: &mut String,
+        vars: &[Var],
+        types: &BTreeMap<&str, &'a SimpleType>,
+        origin: &str,
+    ) -> Result<BTreeMap<String, (String, &'a [Item])>, String> {
+        let mut enums = BTreeMap::new();
+        for v in vars.iter().filter(|v| v.base == Base::Enumeration) {
+            let Some(declared) = v.attrs.declared_type.as_deref() else {
+                return Err(format!(
+                    "{origin}: Enumeration '{}' has no declaredType",
+                    v.sv.name
+                ));
+            };
+            if enums.contains_key(declared) {
+                continue;
+            }
+            let Some(items) = types
+                .get(declared)
+                .and_then(|t| t.enumeration.as_ref())
+                .map(|e| e.items.as_slice())
+            else {
+                return Err(format!(
+                    "{origin}: '{}' declares the type '{declared}', which TypeDefinitions lacks",
+                    v.sv.name
+                ));
+            };
+            let path = match self.enumerations.get(declared) {
+                Some(path) => path.clone(),
+                None => {
+                    let t = types[declared];
+                    let _ = writeln!(out, "/// {}", t.description);
+                    let _ = writeln!(
+                        out,
+                        "#[derive(Debug, Clone, Copy, PartialEq, Eq, ::serde::Serialize, ::serde::Deserialize)]\npub enum {declared} {{"
+                    );
+                    for item in items {
+                        let _ = writeln!(
+                            out,
+                            "    /// {} ({})\n    {} = {},",
+                            item.description,
+                            item.name,
+                            camel(&item.name),
+                            item.value
+                        );
+                    }
+                    let _ = writeln!(out, "}}\n");
+                    declared.to_string()
+                }
+            };
+            enums.insert(declared.to_string(), (path, items));
+        }
+        Ok(enums)
+    }
+
+    /// Writes a struct of the variables `pick` selects, its `Default` and its `Store`.
+    fn write_store(
+        &self,
+        out: &mut String,
+        name: &str,
+        doc: &str,
+        vars: &[Var],
+        enums: &BTreeMap<String, (String, &[Item])>,
+        pick: impl Fn(&Var) -> bool,
+    ) -> Result<(), String> {
+        let picked: Vec<&Var> = vars.iter().filter(|v| pick(v)).collect();
+        let rust_type = |v: &Var| -> String {
+            match v.base {
+                Base::Real => "f64".into(),
+                Base::Integer => "i32".into(),
+                Base::Boolean => "bool".into(),
+                Base::String => "String".into(),
+                Base::Enumeration => enums[v.attrs.declared_type.as_deref().unwrap_or("")]
+                    .0
+                    .clone(),
+            }
+        };
+        let variant = |v: &Var, value: i32| -> Option<String> {
+            let (path, items) = &enums[v.attrs.declared_type.as_deref().unwrap_or("")];
+            items
+                .iter()
+                .find(|i| i.value == value)
+                .map(|i| format!("{path}::{}", camel(&i.name)))
+        };
+        let start = |v: &Var| -> Result<String, String> {
+            let n = &v.sv.name;
+            Ok(match v.base {
+                Base::String => format!("start::{n}.to_string()"),
+                Base::Enumeration => {
+                    let value: i32 = v
+                        .attrs
+                        .start
+                        .as_deref()
+                        .unwrap_or("")
+                        .parse()
+                        .map_err(|_| format!("Enumeration '{n}' needs an integer start value"))?;
+                    variant(v, value).ok_or_else(|| {
+                        format!("the start {value} of '{n}' is not an item of its type")
+                    })?
+                }
+                _ => format!("start::{n}"),
+            })
+        };
+
+        // The struct: plain fields, then each group's struct once.
+        let copy = if picked
+            .iter()
+            .any(|v| v.base == Base::String || v.field.contains('.'))
+        {
+            ""
+        } else {
+            "Copy, "
+        };
+        let _ = writeln!(
+            out,
+            "/// {doc}\n#[allow(non_snake_case)]\n#[derive(Debug, Clone, {copy}PartialEq, ::serde::Serialize, ::serde::Deserialize)]\npub struct {name} {{"
+        );
+        let mut groups_used: Vec<&Group> = Vec::new();
+        for v in &picked {
+            if let Some((group, _)) = v.field.split_once('.') {
+                if !groups_used.iter().any(|g| g.field == group) {
+                    let g = self
+                        .groups
+                        .iter()
+                        .find(|g| g.field == group)
+                        .expect("known group");
+                    groups_used.push(g);
+                    let _ = writeln!(out, "    pub {}: {},", g.field, g.rust_type);
+                }
+                continue;
+            }
+            let unit = v
+                .attrs
+                .unit
+                .as_deref()
+                .map(|u| format!(" [{u}]"))
+                .unwrap_or_default();
+            let _ = writeln!(out, "    /// {}{unit}", v.sv.description);
+            let _ = writeln!(out, "    pub {}: {},", v.sv.name, rust_type(v));
+        }
+        let _ = writeln!(out, "}}\n");
+
+        // Default: the start values.
+        let _ = writeln!(
+            out,
+            "impl Default for {name} {{\n    fn default() -> Self {{\n        {name} {{"
+        );
+        for g in &groups_used {
+            let _ = writeln!(out, "            {}: {} {{", g.field, g.rust_type);
+            for v in picked
+                .iter()
+                .filter(|v| v.field.starts_with(&format!("{}.", g.field)))
+            {
+                let field = v.field.split_once('.').map(|(_, f)| f).unwrap_or_default();
+                let _ = writeln!(out, "                {field}: {},", start(v)?);
+            }
+            let _ = writeln!(out, "            }},");
+        }
+        for v in picked.iter().filter(|v| !v.field.contains('.')) {
+            let _ = writeln!(out, "            {}: {},", v.field, start(v)?);
+        }
+        let _ = writeln!(out, "        }}\n    }}\n}}\n");
+
+        // Store: get and set by value reference.
+        let _ = writeln!(out, "impl Store for {name} {{");
+        for (base, ty, get_ty) in [
+            (Base::Real, "f64", "f64"),
+            (Base::Integer, "i32", "i32"),
+            (Base::Boolean, "bool", "bool"),
+            (Base::String, "&str", "&str"),
+        ] {
+            let family: Vec<&&Var> = picked
+                .iter()
+                .filter(|v| v.base == base || base == Base::Integer && v.base == Base::Enumeration)
+                .collect();
+            if family.is_empty() {
+                continue;
+            }
+            let fname = base.name().to_lowercase();
+            let _ = writeln!(
+                out,
+                "    fn get_{fname}(&self, vr: ValueReference) -> Option<{get_ty}> {{\n        Some(match vr {{"
+            );
+            for v in &family {
+                let read = match v.base {
+                    Base::String => format!("&self.{}", v.field),
+                    Base::Enumeration => {
+                        let (path, items) = &enums[v.attrs.declared_type.as_deref().unwrap_or("")];
+                        let arms: Vec<String> = items
+                            .iter()
+                            .map(|i| format!("{path}::{} => {}", camel(&i.name), i.value))
+                            .collect();
+                        format!("match self.{} {{ {} }}", v.field, arms.join(", "))
+                    }
+                    _ => format!("self.{}", v.field),
+                };
+                let _ = writeln!(out, "            vr::{} => {read},", v.sv.name);
+            }
+            let _ = writeln!(out, "            _ => return None,\n        }})\n    }}");
+            let _ = writeln!(
+                out,
+                "    fn set_{fname}(&mut self, vr: ValueReference, value: {ty}) -> Option<Result<(), ModelError>> {{\n        match vr {{"
+            );
+            for v in &family {
+                let write = match v.base {
+                    Base::String => format!("self.{} = value.to_string()", v.field),
+                    Base::Enumeration => {
+                        let (path, items) = &enums[v.attrs.declared_type.as_deref().unwrap_or("")];
+                        let mut arms: Vec<String> = items
+                            .iter()
+                            .map(|i| format!("{} => {path}::{}", i.value, camel(&i.name)))
+                            .collect();
+                        let names: Vec<String> = items
+                            .iter()
+                            .map(|i| format!("{} ({})", i.value, i.name))
+                            .collect();
+                        let list = match names.split_last() {
+                            Some((last, [])) => last.clone(),
+                            Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+                            None => String::new(),
+                        };
+                        arms.push(format!(
+                            "_ => return Some(Err(ModelError(format!(\"{} must be {list}, not {{value}}\"))))",
+                            v.sv.name
+                        ));
+                        format!("self.{} = match value {{ {} }}", v.field, arms.join(", "))
+                    }
+                    _ => format!("self.{} = value", v.field),
+                };
+                let _ = writeln!(out, "            vr::{} => {write},", v.sv.name);
+            }
+            let _ = writeln!(
+                out,
+                "            _ => return None,\n        }}\n        Some(Ok(()))\n    }}"
+            );
+        }
+        let _ = writeln!(out, "}}\n");
+        Ok(())
+    }
+}
+
+fn write_value_references(out: &mut String, vars: &[Var]) {
+    let _ = writeln!(
+        out,
+        "/// Value references, named as the variables.\n#[allow(non_upper_case_globals, dead_code)]\npub mod vr {{\n    use super::ValueReference;"
+    );
+    for v in vars {
+        let _ = writeln!(
+            out,
+            "    /// `{}` ({}, {}, {})\n    pub const {}: ValueReference = {};",
+            v.sv.name,
+            v.base.name(),
+            v.sv.causality,
+            v.sv.variability,
+            v.sv.name,
+            v.sv.value_reference
+        );
+    }
+    let _ = writeln!(out, "}}\n");
+}
+
+fn write_starts(out: &mut String, vars: &[Var], origin: &str) -> Result<(), String> {
+    let _ = writeln!(
+        out,
+        "/// Start values, as declared (an Enumeration's as its integer).\n#[allow(non_upper_case_globals, dead_code)]\npub mod start {{"
+    );
+    for v in vars {
+        let Some(s) = v.attrs.start.as_deref() else {
+            continue;
+        };
+        let bad = || format!("{origin}: '{}' has the start value '{s}'", v.sv.name);
+        let (ty, value) = match v.base {
+            Base::Real => ("f64", format!("{:?}", s.parse::<f64>().map_err(|_| bad())?)),
+            Base::Integer | Base::Enumeration => {
+                ("i32", s.parse::<i32>().map_err(|_| bad())?.to_string())
+            }
+            Base::Boolean => match s {
+                "true" | "1" => ("bool", "true".into()),
+                "false" | "0" => ("bool", "false".into()),
+                _ => return Err(bad()),
+            },
+            Base::String => ("&str", format!("{s:?}")),
+        };
+        let _ = writeln!(out, "    pub const {}: {ty} = {value};", v.sv.name);
+    }
+    let _ = writeln!(out, "}}\n");
+    Ok(())
+}
+
+fn write_table(out: &mut String, vars: &[Var], seen: &BTreeMap<u32, &str>) {
+    let max_vr = seen.keys().next_back().copied().unwrap_or(0) as usize;
+    let mut index = vec![0u16; max_vr + 1];
+    for (i, v) in vars.iter().enumerate() {
+        index[v.sv.value_reference as usize] = (i + 1) as u16;
+    }
+    let _ = writeln!(
+        out,
+        "/// Position + 1 in `VARIABLES` of each value reference (0: none).\npub static VR_INDEX: &[u16] = &{index:?};\n"
+    );
+    let _ = writeln!(
+        out,
+        "/// Every variable of the model description, in its order.\npub static VARIABLES: &[Variable] = &["
+    );
+    for v in vars {
+        let start = match (v.attrs.start.as_deref(), v.base) {
+            (None, _) => "None".to_string(),
+            (Some(_), Base::Real) => format!("Some(Start::Real(start::{}))", v.sv.name),
+            (Some(_), Base::Integer | Base::Enumeration) => {
+                format!("Some(Start::Integer(start::{}))", v.sv.name)
+            }
+            (Some(_), Base::Boolean) => format!("Some(Start::Boolean(start::{}))", v.sv.name),
+            (Some(_), Base::String) => format!("Some(Start::String(start::{}))", v.sv.name),
+        };
+        let initial = match v.sv.initial.as_deref() {
+            Some(i) => format!("Some(Initial::{})", camel(i)),
+            None => "None".into(),
+        };
+        let _ = writeln!(
+            out,
+            "    Variable {{ name: {:?}, vr: {}, kind: Kind::{}, causality: Causality::{}, \
+             variability: Variability::{}, initial: {initial}, start: {start} }},",
+            v.sv.name,
+            v.sv.value_reference,
+            v.base.name(),
+            camel(&v.sv.causality),
+            camel(&v.sv.variability),
+        );
+    }
+    let _ = writeln!(out, "];\n");
+}
+
+/// The outputs and calculated parameters: what the model computes and a master reads.
+fn write_outputs(out: &mut String, vars: &[Var]) {
+    let computed: Vec<&Var> = vars
+        .iter()
+        .filter(|v| matches!(v.sv.causality.as_str(), "output" | "calculatedParameter"))
+        .collect();
+    let _ = writeln!(
+        out,
+        "/// What the model computes: its outputs and calculated parameters.\n#[allow(non_camel_case_types)]\n#[derive(Debug, Clone, Copy, PartialEq, Eq)]\npub enum Output {{"
+    );
+    for v in &computed {
+        let unit = v
+            .attrs
+            .unit
+            .as_deref()
+            .map(|u| format!(" [{u}]"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "    /// {}{unit}\n    {},",
+            v.sv.description, v.sv.name
+        );
+    }
+    let _ = writeln!(
+        out,
+        "}}\n\nimpl Output {{\n    /// The computed variable with value reference `vr`.\n    pub fn of(vr: ValueReference) -> Option<Output> {{\n        Some(match vr {{"
+    );
+    for v in &computed {
+        let _ = writeln!(out, "            vr::{0} => Output::{0},", v.sv.name);
+    }
+    let _ = writeln!(
+        out,
+        "            _ => return None,\n        }})\n    }}\n}}"
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const XML: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="M" guid="{g}">
+  <CoSimulation modelIdentifier="M"/>
+  <TypeDefinitions>
+    <SimpleType name="Law"><Enumeration>
+      <Item name="exact" value="1"/><Item name="rational_fit" value="2"/>
+    </Enumeration></SimpleType>
+  </TypeDefinitions>
+  <DefaultExperiment tolerance="1e-9" stepSize="2e-8"/>
+  <ModelVariables>
+    <ScalarVariable name="F" valueReference="1" causality="input"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="x" valueReference="2" causality="output"><Real/></ScalarVariable>
+    <ScalarVariable name="m" valueReference="3" causality="parameter" variability="fixed"><Real start="2.5"/></ScalarVariable>
+    <ScalarVariable name="law" valueReference="4" causality="parameter" variability="fixed"><Enumeration declaredType="Law" start="2"/></ScalarVariable>
+    <ScalarVariable name="text" valueReference="5" causality="parameter" variability="fixed"><String start="a b"/></ScalarVariable>
+  </ModelVariables>
+</fmiModelDescription>"#;
+
+    #[test]
+    fn typed_items_follow_the_xml() {
+        let code = Generator::new().generate(XML, "m.xml").unwrap();
+        for expected in [
+            "pub const m: f64 = 2.5;",
+            "pub const law: i32 = 2;",
+            "pub enum Law {",
+            "RationalFit = 2,",
+            "pub m: f64,",
+            "pub law: Law,",
+            "law: Law::RationalFit,",
+            "pub text: String,",
+            "pub F: f64,",
+            "vr::x => Output::x,",
+            "law must be 1 (exact) or 2 (rational_fit), not {value}",
+        ] {
+            assert!(code.contains(expected), "missing {expected:?} in\n{code}");
+        }
+    }
+
+    #[test]
+    fn a_group_member_missing_from_the_xml_stops_the_build() {
+        static MEMBERS: [(&str, &str); 2] = [("m", "mass"), ("E", "youngs_modulus")];
+        let g = Generator::new().group(Group {
+            field: "mechanism",
+            rust_type: "Mech",
+            members: &MEMBERS,
+        });
+        let e = g.generate(XML, "m.xml").unwrap_err();
+        assert!(e.contains("'E'"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_value_references_stop_the_build() {
+        let xml = XML.replace("valueReference=\"2\"", "valueReference=\"1\"");
+        let e = Generator::new().generate(&xml, "m.xml").unwrap_err();
+        assert!(e.contains("valueReference 1"), "{e}");
+    }
+}

@@ -1,0 +1,8 @@
+//! Generates this FMU's typed interface from its model description (see `fmi2_codegen`).
+
+#[path = "../mechanism_group.rs"]
+mod mechanism_group;
+
+fn main() {
+    mechanism_group::generator().build("../../modelDescription/CompliantMechanism.xml");
+}
