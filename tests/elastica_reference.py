@@ -1,6 +1,7 @@
 """Independent reference implementation (test oracle) of the plant's physics, in SI units.
 
-Nothing here is derived from the Rust sources: the formulas are those of /work/shared/physics.md.
+Nothing here is derived from the Rust sources: the formulas are those of docs/physics.md (§1–§3,
+and §4.1–§4.2 for the equation of motion and the slider-crank).
 
 * The exact inextensible elastica of a fixed-free cantilever under a vertical tip load, from the
   complete and incomplete elliptic integrals (scipy.special) and bracketed root finding (brentq).
@@ -151,7 +152,7 @@ def fit_pole() -> float:
 
 
 # ---------------------------------------------------------------------------------------------
-# 3. The folded-beam suspension (physics.md section 3) and the slider-crank
+# 3. The folded-beam suspension (docs/physics.md §3) and the slider-crank (§4.2)
 # ---------------------------------------------------------------------------------------------
 
 EXACT, RATIONAL_FIT, LINEAR = 1, 2, 3

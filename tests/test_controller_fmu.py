@@ -200,7 +200,7 @@ def test_custom_profile_parses_and_runs(make, text, expected):
 @pytest.mark.parametrize(
     "preset, crank, dwells",
     [
-        # mid-dwell times [µs] -> (θ [deg], x [m]) from profile.rs / physics.md
+        # mid-dwell times [µs] -> (θ [deg], x [m]) from profile.rs / docs/physics.md §4.6
         ("case1", CASE1_CRANK, {20: (88.93284768475533, 37.72e-6), 60: (88.93284768475533, 37.72e-6),
                                 100: (88.93284768475533, 37.72e-6), 40: (30.0, 0.0)}),
         ("case2", CASE2_CRANK, {20: (69.743439002384, 60e-6), 65: (104.24950269450339, 120e-6),

@@ -42,7 +42,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import elastica_reference as ref  # noqa: E402  (the oracle beside this file)
 
 # ---------------------------------------------------------------------------------------------
-# Interface facts and defaults (SPEC.md) used as the user's expectations
+# Interface facts and defaults a user relies on (docs/physics.md §3.2, the README's interface
+# table), written out here independently of the model description
 # ---------------------------------------------------------------------------------------------
 
 OUTPUTS = ("x", "v", "theta", "F_spring", "u_beam", "sigma")
@@ -302,7 +303,7 @@ def test_model_description_is_valid_complete_and_consistent(plant_fmu, plant_md)
     assert len(set(vrs)) == len(vrs), "value references must be unique"
     by_name = {v.name: v for v in variables}
 
-    # names, causalities and start values of the contract (SPEC.md)
+    # names, causalities and start values of the contract (the README's interface table)
     assert by_name["F"].causality == "input" and by_name["F"].variability == "continuous"
     for name in OUTPUTS:
         assert by_name[name].causality == "output", name
@@ -385,10 +386,10 @@ def test_model_description_is_valid_complete_and_consistent(plant_fmu, plant_md)
 
 
 # =============================================================================================
-# 2. The oracle itself, against physics.md
+# 2. The oracle itself, against docs/physics.md
 # =============================================================================================
 
-# physics.md section 1: p, u, w, phi0 [deg], as printed (compared to the digits given; trailing
+# docs/physics.md §1.5: p, u, w, phi0 [deg], as printed (compared to the digits given; trailing
 # zeros are padding: the p = 0.01 row is u = p/3 - O(p^3) = 0.0033332952, w = 6.6665e-6)
 ELASTICA_TABLE = """
 0.01 0.0033333000 0.0000066700 0.2865
@@ -402,7 +403,7 @@ ELASTICA_TABLE = """
 10 0.8106090249 0.5549955978 81.949325
 50 0.9171554473 0.8000003960 89.838745
 """
-# physics.md section 2: u, p exact, p fit
+# docs/physics.md §2: u, p exact, p fit
 FIT_TABLE = """
 0.001 0.0030000 0.0032390
 0.07 0.211064 0.222412
@@ -413,7 +414,7 @@ FIT_TABLE = """
 0.70 4.642659 4.650343
 0.80 9.075038 9.079040
 """
-# physics.md section 3: X [um], exact, fit, linear [uN]
+# docs/physics.md §3.3: X [um], exact, fit, linear [uN]
 FORCE_TABLE = """
 37.72 116.61 122.67 115.92
 70 219.57 226.93 215.13
@@ -433,6 +434,7 @@ def rows(table):
 
 
 def test_oracle_reproduces_physics_md():
+    """The oracle reproduces the tables of docs/physics.md §1.5, §2 and §3.3."""
     for p, u, w, phi0 in rows(ELASTICA_TABLE):
         e = ref.solve_load(float(p))
         for got, text in ((e.u, u), (e.w, w), (math.degrees(e.phi0), phi0)):
@@ -528,7 +530,7 @@ def test_static_deflection_matches_oracle(open_plant, model, force):
     out = dict(zip(OUTPUTS, values[-1]))
 
     x_oracle = s.deflection_of_force(force)
-    if model == ref.EXACT:  # physics.md section 3
+    if model == ref.EXACT:  # docs/physics.md §3.3
         table_x = 37.72e-6 if abs(force) < 300e-6 else 179.5e-6
         assert abs(x_oracle) == pytest.approx(table_x, abs=5e-9)
     assert out["x"] == pytest.approx(x_oracle, rel=1e-6)
@@ -1021,7 +1023,7 @@ def run_to_discard(plant: Plant, h: float, max_steps: int = 100):
 @pytest.mark.parametrize("model", MODELS, ids=["exact", "fit", "linear"])
 def test_beyond_range_is_discarded_inside_the_step(open_plant, model):
     s = suspension(model)
-    u_limit = 0.90 if model == ref.RATIONAL_FIT else 0.95  # SPEC.md: x_limit()
+    u_limit = 0.90 if model == ref.RATIONAL_FIT else 0.95  # docs/physics.md §3.5
     x_limit = u_limit * s.n_series * s.L
     h = 0.25e-6
     plant = open_plant()

@@ -1,4 +1,4 @@
-//! Feedback-linearizing tracking law for the shuttle (paper Eq. 27–33, physics.md §4–5).
+//! Feedback-linearizing tracking law for the shuttle (paper Eq. 27–33, docs/physics.md §4–5).
 //!
 //! The plant is `m ẍ + c ẋ + k_NF(x) = F` (Eq. 18). Its output x has relative degree 2 with
 //! L_g L_f h = 1/m, so the force
@@ -50,13 +50,16 @@
 //! # Gains
 //! [`Gains::from_spec`]`(ω_c, ζ)` places the closed-loop error poles at
 //! `(s + ω_c)(s² + 2ζ ω_c s + ω_c²)`: K_D = (2ζ + 1) ω_c, K_P = (2ζ + 1) ω_c², K_I = ω_c³.
-//! The default, ω_c = 2π·60 kHz and ζ = 1, is the triple pole (s + ω_c)³: K_D = 1.131e6 1/s,
-//! K_P = 4.264e11 1/s², K_I = 5.358e16 1/s³. Stability of s³ + K_D s² + K_P s + K_I needs
-//! K_P > 0, K_D > 0 and 0 ≤ K_I < K_P·K_D (Routh–Hurwitz); [`Law::new`] enforces this.
-//! At h = 20 ns, ω_c·h ≈ 0.0075, so the sampled loop is close to the continuous one. Note that
-//! m·K_P ≈ 1.7 N/m is below the suspension's own stiffness K ≈ 3.07 N/m: with a spring model that
-//! differs from the plant (e.g. the paper's fit, 5–8 % stiff), a PD loop at this bandwidth sits
-//! micrometres off target; K_I removes that offset within about 15 µs (a faster ω_c shrinks it).
+//! [`Gains::default`] is that with ω_c = 2π·60 kHz and ζ = 1, the triple pole (s + ω_c)³:
+//! K_D = 1.131e6 1/s, K_P = 4.264e11 1/s², K_I = 5.358e16 1/s³. The FMU's default is not this
+//! PID but the paper's PD, [`Gains::pd`]`(ω_c, 1)`: K_P = ω_c² = 1.4212e11 1/s²,
+//! K_D = 2ω_c = 7.540e5 1/s, K_I = 0 (docs/physics.md §4.4). Stability of
+//! s³ + K_D s² + K_P s + K_I needs K_P > 0, K_D > 0 and 0 ≤ K_I < K_P·K_D (Routh–Hurwitz);
+//! [`Law::new`] enforces this. At h = 20 ns, ω_c·h ≈ 0.0075, so the sampled loop is close to the
+//! continuous one. Note that m·K_P (≈ 1.7 N/m for the triple pole, 0.57 N/m for the PD) is below
+//! the suspension's own stiffness K ≈ 3.07 N/m: with a spring model that differs from the plant
+//! (e.g. the paper's fit, 5–8 % stiff), a PD loop at this bandwidth sits micrometres off target;
+//! K_I removes that offset within about 15 µs (a faster ω_c shrinks it).
 
 use crate::control::profile::Reference;
 use crate::physics::{PhysicsError, SpringForce};
@@ -133,7 +136,14 @@ impl Gains {
 }
 
 impl Default for Gains {
-    /// [`from_spec`](Self::from_spec)`(DEFAULT_OMEGA_C, DEFAULT_ZETA)`: the triple pole at −2π·60 kHz.
+    /// The PID triple pole (s + ω_c)³ at ω_c = [`DEFAULT_OMEGA_C`] = 2π·60 kHz, the same as
+    /// [`from_spec`](Self::from_spec)`(DEFAULT_OMEGA_C, DEFAULT_ZETA)`: K_P = 3ω_c² ≈ 4.264e11 1/s²,
+    /// K_D = 3ω_c ≈ 1.131e6 1/s, K_I = ω_c³ ≈ 5.358e16 1/s³.
+    ///
+    /// This is not the FMU's default. The FeedbackLinearizingController starts from the paper's PD
+    /// (the `Kp`, `Kd`, `Ki` start values in `modelDescription/FeedbackLinearizingController.xml`):
+    /// K_P = ω_c² = 1.4212e11 1/s², K_D = 2ω_c = 7.540e5 1/s, K_I = 0, which is
+    /// [`Gains::pd`]`(DEFAULT_OMEGA_C, 1.0)` (docs/physics.md §4.4).
     fn default() -> Self {
         let w = DEFAULT_OMEGA_C;
         Gains {

@@ -1,5 +1,5 @@
 //! Exact inextensible elastica of a fixed-free cantilever under a vertical tip load
-//! (physics.md §1): the direct solution from the elliptic integrals, and a fast evaluator of
+//! (docs/physics.md §1): the direct solution from the elliptic integrals, and a fast evaluator of
 //! its inverse p(u), dp/du and w(u) for use inside the ODE right-hand side.
 //!
 //! All quantities are dimensionless: p = P L²/(E I) [1], u = δy/L [1], w = δx/L [1]; the tip
@@ -275,7 +275,7 @@ mod tests {
         (x - v).abs() <= half_ulp.max(1e-8 * v.abs()) * (1.0 + 1e-9)
     }
 
-    /// physics.md §1 table: p, u, w, φ0 [deg]. In its first row the trailing zeros of
+    /// docs/physics.md §1.5 table: p, u, w, φ0 [deg]. In its first row the trailing zeros of
     /// u = 0.0033333000 and w = 0.0000066700 are padding (5 and 3 significant digits: the
     /// series gives u = 0.00333329524, w = 0.00000666654), so they are compared to those digits.
     const TABLE1: [(&str, &str, &str, &str); 10] = [
@@ -315,7 +315,7 @@ mod tests {
             assert!(rel(back.w, e.w) < 1e-12, "p={p}");
             let _ = u;
         }
-        // physics.md §2: p exact at given u
+        // docs/physics.md §2: p exact at given u
         for (u, p) in [
             (0.001, "0.0030000"),
             (0.07, "0.211064"),
@@ -332,7 +332,8 @@ mod tests {
         }
     }
 
-    /// The paper's Legendre forms (physics.md §1), evaluated with `ellip`'s K, F, E, E(φ, k).
+    /// The paper's Legendre forms (docs/physics.md §1.2), evaluated with `ellip`'s K, F, E and
+    /// E(φ, k).
     fn legendre(phi0: f64) -> (f64, f64, f64) {
         let s = phi0.sin();
         let m = 0.5 * (1.0 + s);

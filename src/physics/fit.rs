@@ -78,6 +78,7 @@ mod tests {
 
     #[test]
     fn matches_physics_md_table() {
+        // docs/physics.md §2: u, p fit
         for (u, p) in [
             (0.001, 0.0032390),
             (0.07, 0.222412),

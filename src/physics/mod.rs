@@ -4,7 +4,7 @@
 
 pub mod elastica; // exact inextensible elastica: direct solution + fast p(u), w(u) evaluator
 pub mod fit; // paper's rational fit, Eq. 12
-pub mod slider_crank; // owned by the control helper
+pub mod slider_crank; // x(θ), dx/dθ, d²x/dθ² and the inverse θ(x)
 pub mod suspension; // k_NF(x), slope, u_beam, stress, StiffnessModel
 
 /// Why a physics evaluation could not be done.

@@ -1,4 +1,4 @@
-//! The folded-beam suspension built from identical fixed-free cantilevers (physics.md §3, the
+//! The folded-beam suspension built from identical fixed-free cantilevers (docs/physics.md §3, the
 //! paper's Eq. 17): `n_series` cantilevers in series and `n_parallel` in parallel, so at shuttle
 //! displacement X [m] each cantilever deflects u = X / (n_series L) and the restoring force is
 //! `k_NF(X) = n_parallel (E I / L²) p(u)`, odd in X, and its derivatives
@@ -282,7 +282,7 @@ mod tests {
 
     #[test]
     fn force_table_of_physics_md() {
-        // X [µm], exact, fit, linear [µN] (two decimals)
+        // docs/physics.md §3.3: X [µm], exact, fit, linear [µN] (two decimals)
         for (x, ex, fi, li) in [
             (37.72, 116.61, 122.67, 115.92),
             (70.0, 219.57, 226.93, 215.13),

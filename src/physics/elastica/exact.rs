@@ -1,5 +1,5 @@
 //! Direct (slow, exact) solution of the inextensible elastica of a fixed-free cantilever of
-//! length L under a vertical tip load P (physics.md §1, the paper's Eq. 1–10).
+//! length L under a vertical tip load P (docs/physics.md §1, the paper's Eq. 1–11).
 //!
 //! Everything is dimensionless: the load `p = P L² / (E I)`, the tip deflections `u = δy / L`
 //! (along the load) and `w = δx / L` (axial shortening), the tip angle `φ0` [rad].
