@@ -3,8 +3,8 @@
 
 use std::fmt;
 
-use super::timeline::inside_crank_range;
-use super::{MIN_DURATION, Profile, Shape, Step};
+use super::timeline::{describe, inside_crank_range};
+use super::{G, MIN_DURATION, Profile, Shape, Step};
 
 /// Case I preset (r = 40 µm, l = 160 µm, θ0 = 30°): peak x = 37.72 µm at 88.93284768475533°.
 pub const CASE1: &str = "dwell 5us; \
@@ -68,7 +68,7 @@ impl Profile {
     pub fn parse(text: &str, theta0: f64) -> Result<Self, ProfileError> {
         if !inside_crank_range(theta0) {
             return Err(ProfileError {
-                token: format!("theta0 = {theta0} rad"),
+                token: format!("theta0 = {} rad", G(theta0)),
                 position: 0,
                 message: "the initial crank angle must lie strictly inside (0, π) rad".into(),
             });
@@ -304,9 +304,9 @@ impl<'a> Parser<'a> {
                         first,
                         last,
                         format!(
-                            "the target crank angle {:.6}° is outside (0°, 180°): crank angles must stay \
+                            "the target crank angle {}° is outside (0°, 180°): crank angles must stay \
                              strictly between the dead centres",
-                            to.to_degrees()
+                            G(to.to_degrees())
                         ),
                     ));
                 }
@@ -344,7 +344,7 @@ impl<'a> Parser<'a> {
     fn push(&mut self, head: Option<Token<'_>>, step: Step) -> Result<(), ProfileError> {
         self.profile
             .push(step)
-            .map_err(|e| self.error(head, format!("cannot add this segment: {e}")))
+            .map_err(|e| self.error(head, format!("cannot add this segment: {}", describe(&e))))
     }
 
     /// A number followed by a unit word; returns (number, number token, unit token).
@@ -595,6 +595,41 @@ mod tests {
         assert!(e.message.contains("initial crank angle"));
         assert!(Profile::parse("dwell 1us", f64::NAN).is_err());
         assert!(Profile::parse("dwell 1us", PI).is_err());
+    }
+
+    /// Numbers in messages are printed like %g with the shortest digits that read back exactly:
+    /// `1e308`, not 309 digits.
+    #[test]
+    fn huge_angles_are_reported_in_g_style() {
+        let outside = |deg: &str| {
+            format!(
+                "the target crank angle {deg}° is outside (0°, 180°): crank angles must stay \
+                 strictly between the dead centres"
+            )
+        };
+        let e = err("rise 10us by 1e308deg");
+        assert_eq!((e.token.as_str(), e.position), ("1e308deg", 13));
+        assert_eq!(e.message, outside("1e308"));
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "profile: unexpected token '1e308deg' at position 13: {}",
+                outside("1e308")
+            )
+        );
+        assert_eq!(err("fall 10us to -1e300deg").message, outside("-1e300"));
+        assert_eq!(err("rise 10us by 1e309deg").message, outside("inf"));
+        assert_eq!(err("rise 10us to 190deg").message, outside("190"));
+        assert_eq!(err("fall 10us to -2.5e-13deg").message, outside("-2.5e-13"));
+        let e = Profile::parse("dwell 1us", 1e300).unwrap_err();
+        assert_eq!(e.token, "theta0 = 1e300 rad");
+        let e = Profile::parse("dwell 1us", -2.5e-13).unwrap_err();
+        assert_eq!(e.token, "theta0 = -2.5e-13 rad");
+        // A total duration that overflows is refused by the timeline; its message is passed on.
+        assert_eq!(
+            err("dwell 1e308s; dwell 1e308s").message,
+            "cannot add this segment: duration = inf is not a valid value"
+        );
     }
 
     /// xorshift64* pseudo-random numbers for the fuzz tests.

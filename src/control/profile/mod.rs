@@ -74,6 +74,8 @@ pub use grammar::{CASE1, CASE2, ProfileError};
 pub use shapes::{DEFAULT_LINEAR_BLEND, Shape};
 pub use timeline::{MIN_DURATION, Segment, Step};
 
+use std::fmt;
+
 /// A crank-angle profile: θ0 at t = 0, then consecutive segments.
 ///
 /// Built from steps ([`Profile::new`], [`Profile::push`]) or from text ([`Profile::parse`]);
@@ -112,6 +114,32 @@ impl Reference {
     }
 }
 
+/// A number as the profile's messages print it, in the style of C's `%g` but with the shortest
+/// digits that read back to the same `f64`: fixed notation (`60`, `0.001`, `190.00000000000003`)
+/// unless the decimal exponent is below −4 or at least max(6, number of digits), then exponent
+/// notation without a `+` or leading zeros (`1e308`, `2.5e-13`, `1e6`); `inf`, `-inf`, `NaN`.
+#[derive(Debug, Clone, Copy)]
+struct G(f64);
+
+impl fmt::Display for G {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let x = self.0;
+        if !x.is_finite() {
+            return write!(f, "{x}");
+        }
+        // `{:e}` and `{}` both print the shortest round-trip digits; `{:e}` also shows the exponent.
+        let sci = format!("{x:e}");
+        let (mantissa, exponent) = sci.split_once('e').unwrap_or((&sci, "0"));
+        let exponent: i32 = exponent.parse().unwrap_or(0);
+        let digits = mantissa.bytes().filter(u8::is_ascii_digit).count() as i32;
+        if exponent < -4 || exponent >= digits.max(6) {
+            f.write_str(&sci)
+        } else {
+            write!(f, "{x}")
+        }
+    }
+}
+
 /// Values shared by the tests of the submodules.
 #[cfg(test)]
 mod fixtures {
@@ -145,5 +173,35 @@ mod tests {
         };
         let e = r.extrapolate(0.5);
         assert_eq!((e.x, e.v, e.a, e.theta), (1.0 + 1.0 + 0.5, 4.0, 4.0, 0.5));
+    }
+
+    #[test]
+    fn numbers_print_in_g_style() {
+        let cases = [
+            (0.0, "0"),
+            (-0.0, "-0"),
+            (60.0, "60"),
+            (-29.999999999999996, "-29.999999999999996"),
+            (0.5, "0.5"),
+            (1e-4, "0.0001"),
+            (1.5e-5, "1.5e-5"),
+            (2.5e-13, "2.5e-13"),
+            (100000.0, "100000"),
+            (1e6, "1e6"),
+            (1234567.0, "1234567"),
+            (1.23e7, "1.23e7"),
+            (1e308, "1e308"),
+            (-1.7976931348623157e308, "-1.7976931348623157e308"),
+            (5e-324, "5e-324"),
+            (f64::INFINITY, "inf"),
+            (f64::NEG_INFINITY, "-inf"),
+            (f64::NAN, "NaN"),
+        ];
+        for (x, want) in cases {
+            assert_eq!(G(x).to_string(), want, "{x:e}");
+            if x.is_finite() {
+                assert_eq!(want.parse::<f64>().unwrap().to_bits(), x.to_bits());
+            }
+        }
     }
 }

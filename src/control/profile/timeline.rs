@@ -3,7 +3,7 @@
 
 use std::f64::consts::PI;
 
-use super::{Profile, Reference, Shape};
+use super::{G, Profile, Reference, Shape};
 use crate::physics::PhysicsError;
 use crate::physics::slider_crank::SliderCrank;
 
@@ -207,6 +207,31 @@ fn check_angle(what: &'static str, theta: f64) -> Result<(), PhysicsError> {
     Ok(())
 }
 
+/// Why [`Profile::push`] refused a step, in the words of [`PhysicsError`]'s own message but with
+/// every number printed by [`G`] (`theta = 4`, not `theta = 4e0`).
+pub(super) fn describe(e: &PhysicsError) -> String {
+    match *e {
+        PhysicsError::OutOfRange { what, value, limit } => format!(
+            "{what} = {} is outside the model's valid range (bound {})",
+            G(value),
+            G(limit)
+        ),
+        PhysicsError::Invalid { what, value } => {
+            format!("{what} = {} is not a valid value", G(value))
+        }
+        PhysicsError::Breaks {
+            what,
+            value,
+            rule,
+            limit,
+        } => format!(
+            "{what} = {} breaks the rule {rule} (bound {})",
+            G(value),
+            G(limit)
+        ),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::fixtures::{DEG, crank1, crank2};
@@ -360,5 +385,36 @@ mod tests {
         .unwrap();
         assert_eq!(p.segments()[1].t_start, 1e-6);
         assert_eq!(p.theta(1.5e-6).0, 2.0);
+    }
+
+    #[test]
+    fn refusals_are_described_in_g_style() {
+        let mut p = Profile::new(1.0, &[]).unwrap();
+        let e = p
+            .push(Step::Move {
+                to: 4.0,
+                duration: 1e-6,
+                shape: Shape::Harmonic,
+            })
+            .unwrap_err();
+        assert_eq!(
+            describe(&e),
+            "theta = 4 is outside the model's valid range (bound 3.141592653589793)"
+        );
+        let e = p.push(Step::Hold { duration: 2.5e-13 }).unwrap_err();
+        assert_eq!(describe(&e), "duration = 2.5e-13 is not a valid value");
+        p.push(Step::Hold { duration: 1e308 }).unwrap();
+        let e = p.push(Step::Hold { duration: 1e308 }).unwrap_err();
+        assert_eq!(describe(&e), "duration = inf is not a valid value");
+        let e = PhysicsError::Breaks {
+            what: "Ki",
+            value: 1e20,
+            rule: "Ki < Kp·Kd",
+            limit: 123456.5,
+        };
+        assert_eq!(
+            describe(&e),
+            "Ki = 1e20 breaks the rule Ki < Kp·Kd (bound 123456.5)"
+        );
     }
 }
