@@ -18,49 +18,107 @@ rise 10us to 69.743439002384deg poly345; dwell 10us; return 10us poly345; dwell 
 rise 15us to 104.24950269450339deg poly345; dwell 10us; return 15us poly345; dwell 10us; \
 rise 20us to 161.36281906346528deg poly345; dwell 10us; return 20us poly345; dwell 5us";
 
+/// The preset names and the texts they stand for.
+const PRESETS: [(&str, &str); 2] = [("case1", CASE1), ("case2", CASE2)];
+
+/// The words the grammar knows, by the place they may appear in; all lowercase.
+const STATEMENT_WORDS: [&str; 6] = ["rise", "fall", "move", "return", "dwell", "hold"];
+const DIRECTION_WORDS: [&str; 2] = ["to", "by"];
+const SHAPE_WORDS: [&str; 7] = [
+    "linear",
+    "triangle",
+    "harmonic",
+    "sine",
+    "cycloidal",
+    "cycloid",
+    "poly345",
+];
+const TIME_UNITS: [&str; 6] = ["s", "ms", "us", "µs", "μs", "ns"];
+const ANGLE_UNITS: [&str; 3] = ["deg", "°", "rad"];
+
+/// What kind of mistake a [`ProfileError`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProfileErrorKind {
+    /// The token (or the end of the text) is not what the grammar allows there.
+    Unexpected,
+    /// A keyword or shape name written in another case, such as `RISE` or `Harmonic`.
+    KeywordCase,
+    /// A unit written in another case, such as `US` or `Ms` (units are case-sensitive, as in SI).
+    UnitCase,
+    /// A preset name written in another case, such as `CASE1`.
+    PresetCase,
+}
+
 /// Why a profile text could not be parsed: the offending `token` (empty at the end of the text),
-/// its byte offset `position` in the text, and what was expected.
+/// its byte offset `position` in the text, what kind of mistake it is, and what was expected.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ProfileError {
     /// The offending token as written (empty at end of text).
     pub token: String,
     /// Byte offset of the token in the text.
     pub position: usize,
-    /// What was wrong / expected.
+    /// What kind of mistake: an unexpected token, or a known word in the wrong case.
+    pub kind: ProfileErrorKind,
+    /// What was wrong / expected; for a word in the wrong case, its right spelling.
     pub message: String,
 }
 
 impl fmt::Display for ProfileError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.token.is_empty() {
-            write!(
-                f,
-                "profile: unexpected end of text at position {}: {}",
-                self.position, self.message
-            )
-        } else {
-            write!(
-                f,
-                "profile: unexpected token '{}' at position {}: {}",
-                self.token, self.position, self.message
-            )
-        }
+        let what = match self.kind {
+            ProfileErrorKind::Unexpected if self.token.is_empty() => {
+                return write!(
+                    f,
+                    "profile: unexpected end of text at position {}: {}",
+                    self.position, self.message
+                );
+            }
+            ProfileErrorKind::Unexpected => "unexpected token",
+            ProfileErrorKind::KeywordCase => "unknown keyword",
+            ProfileErrorKind::UnitCase => "unknown unit",
+            ProfileErrorKind::PresetCase => "unknown preset",
+        };
+        write!(
+            f,
+            "profile: {what} '{}' at position {}: {}",
+            self.token, self.position, self.message
+        )
+    }
+}
+
+/// The word among `words` (all lowercase) that `text` spells in another case, if any.
+fn in_other_case(text: &str, words: &[&'static str]) -> Option<&'static str> {
+    let lower = text.to_lowercase();
+    words.iter().copied().find(|&w| w != text && w == lower)
+}
+
+/// The error for `token` at `position`, a known word of the class `kind` that should be spelled
+/// `right`.
+fn wrong_case(token: &str, position: usize, kind: ProfileErrorKind, right: &str) -> ProfileError {
+    let words = match kind {
+        ProfileErrorKind::UnitCase => "units",
+        ProfileErrorKind::PresetCase => "preset names",
+        ProfileErrorKind::KeywordCase | ProfileErrorKind::Unexpected => "keywords",
+    };
+    ProfileError {
+        token: token.to_string(),
+        position,
+        kind,
+        message: format!("{words} are lowercase (did you mean '{right}'?)"),
     }
 }
 
 impl std::error::Error for ProfileError {}
 
 impl Profile {
-    /// The grammar text a preset name stands for (`case1`, `case2`; case-insensitive), if any.
+    /// The grammar text a preset name stands for (`case1`, `case2`, exactly, with any whitespace
+    /// around it), if any.
     pub fn preset(name: &str) -> Option<&'static str> {
         let name = name.trim();
-        if name.eq_ignore_ascii_case("case1") {
-            Some(CASE1)
-        } else if name.eq_ignore_ascii_case("case2") {
-            Some(CASE2)
-        } else {
-            None
-        }
+        PRESETS
+            .iter()
+            .find(|&&(preset, _)| preset == name)
+            .map(|&(_, text)| text)
     }
 
     /// Parses a preset name or a profile in the grammar of the module documentation, starting at
@@ -70,10 +128,23 @@ impl Profile {
             return Err(ProfileError {
                 token: format!("theta0 = {} rad", G(theta0)),
                 position: 0,
+                kind: ProfileErrorKind::Unexpected,
                 message: "the initial crank angle must lie strictly inside (0, π) rad".into(),
             });
         }
-        let text = Self::preset(text).unwrap_or(text);
+        if let Some(preset) = Self::preset(text) {
+            return Parser::new(preset, theta0).run();
+        }
+        let name = text.trim();
+        if let Some(right) = in_other_case(name, &PRESETS.map(|(preset, _)| preset)) {
+            let position = text.len() - text.trim_start().len();
+            return Err(wrong_case(
+                name,
+                position,
+                ProfileErrorKind::PresetCase,
+                right,
+            ));
+        }
         Parser::new(text, theta0).run()
     }
 }
@@ -224,13 +295,30 @@ impl<'a> Parser<'a> {
             Some(t) => ProfileError {
                 token: t.text.to_string(),
                 position: t.pos,
+                kind: ProfileErrorKind::Unexpected,
                 message: message.into(),
             },
             None => ProfileError {
                 token: String::new(),
                 position: self.text.len(),
+                kind: ProfileErrorKind::Unexpected,
                 message: message.into(),
             },
+        }
+    }
+
+    /// Error at the word `word`, found where one of `words` was expected: if it spells one of
+    /// them in another case, the `kind` error that names the right spelling, else `message`.
+    fn not_one_of(
+        &self,
+        word: Token<'_>,
+        words: &[&'static str],
+        kind: ProfileErrorKind,
+        message: impl Into<String>,
+    ) -> ProfileError {
+        match in_other_case(word.text, words) {
+            Some(right) => wrong_case(word.text, word.pos, kind, right),
+            None => self.error(Some(word), message),
         }
     }
 
@@ -249,6 +337,7 @@ impl<'a> Parser<'a> {
                 .unwrap_or(first.text)
                 .to_string(),
             position: first.pos,
+            kind: ProfileErrorKind::Unexpected,
             message: message.into(),
         }
     }
@@ -281,16 +370,26 @@ impl<'a> Parser<'a> {
     fn statement(&mut self) -> Result<(), ProfileError> {
         let head = self.bump();
         let keyword = match head {
-            Some(t) if t.kind == Kind::Word => t.text.to_lowercase(),
+            Some(t) if t.kind == Kind::Word => t,
             _ => return Err(self.error(head, EXPECT_STATEMENT)),
         };
-        match keyword.as_str() {
+        match keyword.text {
             "rise" | "fall" | "move" => {
                 let duration = self.duration()?;
                 let dir = self.bump();
                 let relative = match dir {
-                    Some(t) if t.kind == Kind::Word && t.text.eq_ignore_ascii_case("to") => false,
-                    Some(t) if t.kind == Kind::Word && t.text.eq_ignore_ascii_case("by") => true,
+                    Some(t) if t.kind == Kind::Word => match t.text {
+                        "to" => false,
+                        "by" => true,
+                        _ => {
+                            return Err(self.not_one_of(
+                                t,
+                                &DIRECTION_WORDS,
+                                ProfileErrorKind::KeywordCase,
+                                EXPECT_TO_BY,
+                            ));
+                        }
+                    },
                     _ => return Err(self.error(dir, EXPECT_TO_BY)),
                 };
                 let (value, first, last) = self.angle()?;
@@ -337,7 +436,12 @@ impl<'a> Parser<'a> {
                 let duration = self.duration()?;
                 self.push(head, Step::Hold { duration })
             }
-            _ => Err(self.error(head, EXPECT_STATEMENT)),
+            _ => Err(self.not_one_of(
+                keyword,
+                &STATEMENT_WORDS,
+                ProfileErrorKind::KeywordCase,
+                EXPECT_STATEMENT,
+            )),
         }
     }
 
@@ -370,12 +474,19 @@ impl<'a> Parser<'a> {
 
     fn duration(&mut self) -> Result<f64, ProfileError> {
         let (value, first, unit) = self.quantity(EXPECT_DURATION, EXPECT_TIME_UNIT)?;
-        let scale = match unit.text.to_lowercase().as_str() {
+        let scale = match unit.text {
             "s" => 1.0,
             "ms" => 1e-3,
             "us" | "µs" | "μs" => 1e-6,
             "ns" => 1e-9,
-            _ => return Err(self.error(Some(unit), EXPECT_TIME_UNIT)),
+            _ => {
+                return Err(self.not_one_of(
+                    unit,
+                    &TIME_UNITS,
+                    ProfileErrorKind::UnitCase,
+                    EXPECT_TIME_UNIT,
+                ));
+            }
         };
         let seconds = value * scale;
         if !(seconds.is_finite() && seconds >= MIN_DURATION) {
@@ -390,10 +501,17 @@ impl<'a> Parser<'a> {
 
     fn angle(&mut self) -> Result<(f64, Token<'a>, Token<'a>), ProfileError> {
         let (value, first, unit) = self.quantity(EXPECT_ANGLE, EXPECT_ANGLE_UNIT)?;
-        let rad = match unit.text.to_lowercase().as_str() {
+        let rad = match unit.text {
             "deg" | "°" => value.to_radians(),
             "rad" => value,
-            _ => return Err(self.error(Some(unit), EXPECT_ANGLE_UNIT)),
+            _ => {
+                return Err(self.not_one_of(
+                    unit,
+                    &ANGLE_UNITS,
+                    ProfileErrorKind::UnitCase,
+                    EXPECT_ANGLE_UNIT,
+                ));
+            }
         };
         Ok((rad, first, unit))
     }
@@ -409,7 +527,7 @@ impl<'a> Parser<'a> {
             return Err(self.error(Some(tok), format!("expected a shape ({SHAPES}) or ';'")));
         }
         self.next += 1;
-        match tok.text.to_lowercase().as_str() {
+        match tok.text {
             "linear" | "triangle" => {
                 if self.peek().is_some_and(|t| t.kind == Kind::Open) {
                     self.next += 1;
@@ -443,7 +561,12 @@ impl<'a> Parser<'a> {
             "harmonic" | "sine" => Ok(Shape::Harmonic),
             "cycloidal" | "cycloid" => Ok(Shape::Cycloidal),
             "poly345" => Ok(Shape::Poly345),
-            _ => Err(self.error(Some(tok), format!("expected a shape ({SHAPES}) or ';'"))),
+            _ => Err(self.not_one_of(
+                tok,
+                &SHAPE_WORDS,
+                ProfileErrorKind::KeywordCase,
+                format!("expected a shape ({SHAPES}) or ';'"),
+            )),
         }
     }
 }
@@ -463,7 +586,7 @@ mod tests {
         let x1 = x_peak(&crank1(), &p1);
         assert!((x1 / 37.72e-6 - 1.0).abs() < 1e-9, "case1 peak {x1}");
         assert!((p1.duration() - 120e-6).abs() < 1e-15);
-        let p2 = Profile::parse("CASE2", 30.0 * DEG).unwrap();
+        let p2 = Profile::parse("case2", 30.0 * DEG).unwrap();
         let x2 = x_peak(&crank2(), &p2);
         assert!((x2 / 179.5e-6 - 1.0).abs() < 1e-9, "case2 peak {x2}");
         assert!((p2.duration() - 150e-6).abs() < 1e-15);
@@ -498,7 +621,7 @@ mod tests {
     fn grammar_accepts_documented_forms() {
         let th0 = 30.0 * DEG;
         let p = Profile::parse(
-            "  RISE 10 us TO 60 DEG Linear(0.25) ;; Dwell 1e1us\n# comment ; ignored\nreturn 0.01ms sine;\n\
+            "  rise 10 us to 60 deg linear(0.25) ;; dwell 1E1us\n# comment ; ignored\nreturn 0.01ms sine;\n\
              move 2e-5 s to 1.5 rad; hold 10 µs; fall 10μs by -10° triangle; rise 1000ns to 100deg cycloid;",
             th0,
         )
@@ -595,6 +718,117 @@ mod tests {
         assert!(e.message.contains("initial crank angle"));
         assert!(Profile::parse("dwell 1us", f64::NAN).is_err());
         assert!(Profile::parse("dwell 1us", PI).is_err());
+    }
+
+    /// Keywords, shape names, units and preset names are lowercase only; a word that differs from
+    /// one only in case is refused, naming the word and its position and giving the right spelling.
+    #[test]
+    fn uppercase_keywords_are_refused_with_a_hint() {
+        let e = err("RISE 10us to 60deg");
+        assert_eq!((e.token.as_str(), e.position), ("RISE", 0));
+        assert_eq!(
+            e.to_string(),
+            "profile: unknown keyword 'RISE' at position 0: keywords are lowercase (did you mean 'rise'?)"
+        );
+        for (text, token, position, right) in [
+            ("Dwell 5us", "Dwell", 0, "dwell"),
+            ("dwell 5us; HOLD 5us", "HOLD", 11, "hold"),
+            ("FALL 10us to 20deg", "FALL", 0, "fall"),
+            ("mOvE 10us to 20deg", "mOvE", 0, "move"),
+            ("Return 5us", "Return", 0, "return"),
+            ("rise 10us TO 60deg", "TO", 10, "to"),
+            ("rise 10us By 10deg", "By", 10, "by"),
+            ("rise 10us to 60deg Harmonic", "Harmonic", 19, "harmonic"),
+            ("rise 10us to 60deg LINEAR(0.2)", "LINEAR", 19, "linear"),
+            ("rise 10us to 60deg Triangle", "Triangle", 19, "triangle"),
+            ("rise 10us to 60deg SINE", "SINE", 19, "sine"),
+            ("rise 10us to 60deg Cycloidal", "Cycloidal", 19, "cycloidal"),
+            ("rise 10us to 60deg CYCLOID", "CYCLOID", 19, "cycloid"),
+            ("rise 10us to 60deg POLY345", "POLY345", 19, "poly345"),
+        ] {
+            let e = err(text);
+            assert_eq!((e.token.as_str(), e.position), (token, position), "{text}");
+            check_error_is_well_formed(text, &e);
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "profile: unknown keyword '{token}' at position {position}: \
+                     keywords are lowercase (did you mean '{right}'?)"
+                ),
+            );
+        }
+        // Units are case-sensitive as in SI: Ms would be a megasecond, not a millisecond.
+        for (text, token, position, right) in [
+            ("dwell 1Ms", "Ms", 7, "ms"),
+            ("dwell 1MS", "MS", 7, "ms"),
+            ("dwell 10US", "US", 8, "us"),
+            ("dwell 1e-6 S", "S", 11, "s"),
+            ("dwell 10 µS", "µS", 9, "µs"),
+            ("dwell 10ΜS", "ΜS", 8, "μs"),
+            ("dwell 1000Ns", "Ns", 10, "ns"),
+            ("rise 10us to 60DEG", "DEG", 15, "deg"),
+            ("rise 10us to 1Rad", "Rad", 14, "rad"),
+        ] {
+            let e = err(text);
+            assert_eq!((e.token.as_str(), e.position), (token, position), "{text}");
+            check_error_is_well_formed(text, &e);
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "profile: unknown unit '{token}' at position {position}: \
+                     units are lowercase (did you mean '{right}'?)"
+                ),
+            );
+        }
+        // Preset names: the whole text, around which whitespace is allowed.
+        let e = err(" CASE2 ");
+        assert_eq!((e.token.as_str(), e.position), ("CASE2", 1));
+        assert_eq!(
+            e.to_string(),
+            "profile: unknown preset 'CASE2' at position 1: preset names are lowercase (did you mean 'case2'?)"
+        );
+        assert_eq!(
+            err("CASE1").to_string(),
+            "profile: unknown preset 'CASE1' at position 0: preset names are lowercase (did you mean 'case1'?)"
+        );
+        let e = err("\tCase1\n");
+        assert_eq!((e.token.as_str(), e.position), ("Case1", 1));
+        check_error_is_well_formed("\tCase1\n", &e);
+        assert_eq!(Profile::preset("CASE1"), None);
+        assert_eq!(Profile::preset("Case2"), None);
+        assert_eq!(Profile::preset(" case1\n"), Some(CASE1));
+        // A word that is none of them in any case, or one where another class is expected, is
+        // simply unexpected.
+        for text in [
+            "RISEN 10us",
+            "rise 10DEG to 60deg",
+            "rise 10us to 60US",
+            "dwell 1us; CASE1",
+        ] {
+            let shown = err(text).to_string();
+            assert!(shown.starts_with("profile: unexpected token"), "{shown}");
+        }
+        // The exponent of a number is not a keyword: 1E1 is 10.
+        let p = Profile::parse("dwell 1E1us", 30.0 * DEG).unwrap();
+        assert!((p.duration() - 10e-6).abs() < 1e-18);
+    }
+
+    #[test]
+    fn case_errors_have_their_own_kind() {
+        let kind = |text: &str| err(text).kind;
+        assert_eq!(
+            kind("rise 10us to 60deg Poly345"),
+            ProfileErrorKind::KeywordCase
+        );
+        assert_eq!(kind("dwell 10Us"), ProfileErrorKind::UnitCase);
+        assert_eq!(kind("\tCase2\n"), ProfileErrorKind::PresetCase);
+        assert_eq!(
+            kind("rise 10us to 60deg wobbly"),
+            ProfileErrorKind::Unexpected
+        );
+        assert_eq!(kind("rise 10us to"), ProfileErrorKind::Unexpected);
+        let e = Profile::parse("dwell 1us", 0.0).unwrap_err();
+        assert_eq!(e.kind, ProfileErrorKind::Unexpected);
     }
 
     /// Numbers in messages are printed like %g with the shortest digits that read back exactly:

@@ -39,7 +39,10 @@
 //!              (default when omitted: cycloidal; blend ∈ (0, 0.5], default 0.1)
 //! number    := decimal with optional sign, fraction and exponent: 10, 2.5, -20, 1e-5
 //! ```
-//! Keywords and units are case-insensitive; whitespace between a number and its unit is optional.
+//! Keywords (statement words, `to`, `by`, shape names), units and preset names are lowercase and
+//! case-sensitive, as SI units are (`ms` is a millisecond, `Ms` would be a megasecond); a word that
+//! differs from one of them only in case is refused with its right spelling. The exponent of a
+//! number may be written `e` or `E`. Whitespace between a number and its unit is optional.
 //! Examples (θ0 = 30°):
 //! ```text
 //! rise 10us to 60deg cycloidal; dwell 10us; return 10us harmonic
@@ -48,7 +51,11 @@
 //! hold 10 µs
 //! ```
 //! Malformed text gives a [`ProfileError`] naming the offending token and its byte offset, e.g.
-//! `profile: unexpected token 'foo' at position 5: expected a duration such as 10us`.
+//! `profile: unexpected token 'foo' at position 5: expected a duration such as 10us`, or for
+//! `RISE 10us to 60deg`:
+//! `profile: unknown keyword 'RISE' at position 0: keywords are lowercase (did you mean 'rise'?)`
+//! (likewise `unknown unit 'Ms'` and `unknown preset 'CASE1'`). Numbers in the messages are
+//! printed like `%g`, with the shortest digits that read back exactly: `1e308`, `2.5e-13`, `190`.
 //!
 //! # Presets
 //! Designed for θ0 = 30° (`Profile::parse(name, θ0)` uses the θ0 it is given as the start).
@@ -70,7 +77,7 @@ mod grammar;
 mod shapes;
 mod timeline;
 
-pub use grammar::{CASE1, CASE2, ProfileError};
+pub use grammar::{CASE1, CASE2, ProfileError, ProfileErrorKind};
 pub use shapes::{DEFAULT_LINEAR_BLEND, Shape};
 pub use timeline::{MIN_DURATION, Segment, Step};
 
