@@ -2526,7 +2526,9 @@ fn random_call_sequences_through_the_c_abi() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// What the fuzzer found, as scripted call sequences.
+// Regression cases as scripted call sequences: controller states saved with theta0 = 0 or after
+// theta0 changed restore; plant outputs read with fmi2OK are finite; a step that may exhaust the
+// integrator budget ends in bounded time.
 
 /// One instance, driven call by call (NULL logger).
 struct Script<'a> {

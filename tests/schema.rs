@@ -715,7 +715,8 @@ fn fuzz_seeds_cover_the_life_cycle() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// What the state fuzzer found.
+// Regression cases for the state decoder: validated bytes round-trip, an impossible experiment
+// is refused, -0.0 inputs round-trip.
 
 /// Offset in the payload of an instance's state of the stop time's option tag: after the
 /// life-cycle code (a one-byte varint) and the time (f64); the tolerance's tag follows the stop

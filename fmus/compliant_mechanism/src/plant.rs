@@ -452,7 +452,7 @@ mod tests {
         })
         .unwrap();
         p.exit_initialization().unwrap();
-        let force = 116.61e-6; // physics.md §3: holds 37.72 µm on the exact elastica
+        let force = 116.61e-6; // docs/physics.md §3.3: holds 37.72 µm on the exact elastica
         set_real(&mut p, vr::F, force).unwrap();
         let mut w = Vec::new();
         for k in 0..2000 {
