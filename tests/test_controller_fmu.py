@@ -181,14 +181,14 @@ def references(slave: Slave, times_us: list[float], h: float = 2.5e-7) -> dict[f
     [
         ("rise 10us to 60deg cycloidal; dwell 10us; return 10us harmonic",
          {0: 30, 5: 45, 10: 60, 15: 60, 20: 60, 25: 45, 30: 30, 40: 30}),
-        ("dwell 10us;; hold 5 µs\n# a comment\nRISE 1e-5 s BY 10 deg poly345\nfall 10us by -5° sine",
+        ("dwell 10us;; hold 5 µs\n# a comment\nrise 1e-5 s by 10 deg poly345\nfall 10us by -5° sine",
          {10: 30, 15: 30, 20: 35, 25: 40, 30: 37.5, 35: 35, 45: 35}),
         ("move 20us to 1.5 rad linear(0.2); return 5us triangle", {10: (30 + math.degrees(1.5)) / 2, 20: math.degrees(1.5), 25: 30}),
     ],
 )
 def test_custom_profile_parses_and_runs(make, text, expected):
-    """Grammar profiles (shapes, 'by' moves, comments, µs and °, case-insensitive keywords,
-    empty statements) give the crank angles their shapes imply (every shape has s(0.5) = 0.5)."""
+    """Grammar profiles (shapes, 'by' moves, comments, µs and °, spaces between a number and its
+    unit, empty statements) give the crank angles their shapes imply (every shape has s(0.5) = 0.5)."""
     s, log = make(**CASE1_CRANK)
     s.set("profile", text)
     got = references(s, list(expected))
@@ -200,7 +200,7 @@ def test_custom_profile_parses_and_runs(make, text, expected):
 @pytest.mark.parametrize(
     "preset, crank, dwells",
     [
-        # mid-dwell times [µs] -> (θ [deg], x [m]) from profile.rs / docs/physics.md §4.6
+        # mid-dwell times [µs] -> (θ [deg], x [m]) from src/control/profile / docs/physics.md §4.6
         ("case1", CASE1_CRANK, {20: (88.93284768475533, 37.72e-6), 60: (88.93284768475533, 37.72e-6),
                                 100: (88.93284768475533, 37.72e-6), 40: (30.0, 0.0)}),
         ("case2", CASE2_CRANK, {20: (69.743439002384, 60e-6), 65: (104.24950269450339, 120e-6),
@@ -208,15 +208,36 @@ def test_custom_profile_parses_and_runs(make, text, expected):
     ],
 )
 def test_presets(make, preset, crank, dwells):
-    """The presets (any case of the name) dwell where profile.rs says, and through the case's
-    slider-crank these angles are the paper's shuttle positions."""
+    """The presets dwell where src/control/profile says, and through the case's slider-crank
+    these angles are the paper's shuttle positions."""
     s, log = make(**crank)
-    s.set("profile", preset.upper())
+    s.set("profile", preset)
     got = references(s, list(dwells))
     for t, (deg, x) in dwells.items():
         assert got[t][0] == pytest.approx(deg, abs=1e-9)
         assert got[t][1] == pytest.approx(x, rel=1e-9, abs=1e-15)
     assert errors(log) == []
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("RISE 10us to 60deg", "unknown keyword 'RISE' at position 0: keywords are lowercase (did you mean 'rise'?)"),
+        ("dwell 1Ms", "unknown unit 'Ms' at position 7: units are lowercase (did you mean 'ms'?)"),
+        ("CASE1", "unknown preset 'CASE1' at position 0: preset names are lowercase (did you mean 'case1'?)"),
+    ],
+)
+def test_profile_words_are_lowercase_and_a_wrong_case_gets_a_hint(make, text, message):
+    """Keywords, units and presets are lowercase only (SI units are case-sensitive: ms is not
+    Ms); a word in another case is refused with a hint naming the right spelling, and the
+    profile keeps its value."""
+    s, log = make()
+    with pytest.raises(FMICallException):
+        s.set("profile", text)
+    assert any(message in r for r in errors(log)), errors(log)
+    s.fmu.setupExperiment()
+    s.fmu.enterInitializationMode()
+    assert s.get("profile") == "case1"
 
 
 # ------------------------------------------------------------------------------------------------
