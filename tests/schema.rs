@@ -719,9 +719,9 @@ fn fuzz_seeds_cover_the_life_cycle() {
 // is refused, -0.0 inputs round-trip.
 
 /// Offset in the payload of an instance's state of the stop time's option tag: after the
-/// life-cycle code (a one-byte varint) and the time (f64); the tolerance's tag follows the stop
-/// time.
-const STOP_FLAG: usize = 9;
+/// life-cycle code (a one-byte varint), the time and the time since the start (f64 each); the
+/// tolerance's tag follows the stop time.
+const STOP_FLAG: usize = 17;
 
 fn tolerance_flag(payload: &[u8]) -> usize {
     if payload[STOP_FLAG] == 1 {

@@ -364,17 +364,21 @@ def f64(x: float) -> bytes:
 
 
 # Where a field sits (the postcard encoding of the Frame in fmi2/slave/src/instance.rs and of
-# the models' snapshots): the instance's life cycle (a varint) @0, time @1, stopTime option @9,
+# the models' snapshots): the instance's life cycle (a varint) @0, time @1, time since the
+# start @9, stopTime option @17,
 # then the model, found by values it holds once. In the mechanism, h (3e-6) is followed by
 # n_series, n_parallel and stiffness_model (one-byte varints; the enum as its variant index);
-# in the plant, sigma_ult (9.3e8) by F, x, v, tolerance, the two flags and the integrator step.
+# in the plant, sigma_ult (9.3e8) by F, x, v, tolerance, start time, the two flags and the
+# integrator step.
 AT_M, AT_E, AT_R, AT_H, AT_SIGMA_ULT = f64(4.025e-12), f64(1.4e11), f64(4e-5), f64(3e-6), f64(9.3e8)
 FORGED_COMMON = [
     ("life-cycle state fatal", None, 0, b"\x06"),
     ("life-cycle state unknown", None, 0, b"\x63"),
     ("time NaN", None, 1, f64(np.nan)),
     ("time inf", None, 1, f64(np.inf)),
-    ("stop-time flag 2", None, 9, b"\x02"),
+    ("time since the start NaN", None, 9, f64(np.nan)),
+    ("time since the start negative", None, 9, f64(-1e-6)),
+    ("stop-time flag 2", None, 17, b"\x02"),
     ("m = -1", AT_M, 0, f64(-1.0)),
     ("m = NaN", AT_M, 0, f64(np.nan)),
     ("E = 0", AT_E, 0, f64(0.0)),
@@ -387,8 +391,9 @@ FORGED_PLANT = [
     ("x beyond the range", AT_SIGMA_ULT, 16, f64(1e-3)),
     ("v NaN", AT_SIGMA_ULT, 24, f64(np.nan)),
     ("tolerance 2", AT_SIGMA_ULT, 32, f64(2.0)),
-    ("overstressed flag 7", AT_SIGMA_ULT, 40, b"\x07"),
-    ("integrator step -1", AT_SIGMA_ULT, 43, f64(-1.0)),
+    ("start time NaN", AT_SIGMA_ULT, 40, f64(np.nan)),
+    ("overstressed flag 7", AT_SIGMA_ULT, 48, b"\x07"),
+    ("integrator step -1", AT_SIGMA_ULT, 51, f64(-1.0)),
 ]
 
 

@@ -745,7 +745,7 @@ def test_a_master_clock_off_by_rounding_is_accepted(lib, make):
     inst = make(lib)
     inst.initialize()
     t = drive(inst, 5)
-    assert inst.step(t * (1 + 1e-10), H) in (fmi2OK, fmi2Warning), inst.log[-1:]
+    assert inst.step(t * (1 + 1e-11), H) in (fmi2OK, fmi2Warning), inst.log[-1:]
     # steps summed by the master (0.1 + 0.2 style rounding) are accepted too
     t2 = 0.0
     for _ in range(6):

@@ -123,6 +123,14 @@ impl Gains {
         if !(self.ki.is_finite() && self.ki >= 0.0) {
             return rule("Ki", self.ki, "Ki >= 0", 0.0);
         }
+        if !(self.kp * self.kd).is_finite() {
+            return rule(
+                "Kd",
+                self.kd,
+                "Kp*Kd finite (the integral gain's stability bound)",
+                f64::MAX / self.kp,
+            );
+        }
         if self.ki >= self.kp * self.kd {
             return rule(
                 "Ki",
@@ -363,22 +371,37 @@ impl Law {
         let r_k = checked_reference(reference(t))?;
         let e_x = r_k.x - x;
         let e_v = r_k.v - v;
-        let (w, f_unsat, integrand) = if self.sampled_data_compensation && h > 0.0 {
+        let compensated = || -> Option<(f64, f64, f64)> {
             let tau = 0.5 * h;
-            let r_m = checked_reference(reference(t + tau))?;
-            let r_h = checked_reference(reference(t + h))?;
+            let r_m = checked_reference(reference(t + tau)).ok()?;
+            let r_h = checked_reference(reference(t + h)).ok()?;
             let a_mean = (r_h.v - r_k.v) / h;
             let z_m = state.integral + tau * e_x;
             let num = a_mean + kd * (r_m.v - v) + kp * (r_m.x - x - v * tau) + ki * z_m;
             let w = num / (1.0 + kd * tau + 0.5 * kp * tau * tau);
             let x_m = x + v * tau + 0.5 * w * tau * tau;
             let v_m = v + w * tau;
-            let f = self.m * w + self.c * v_m + spring.spring_force(x_m)?;
-            (w, f, r_m.x - x_m)
-        } else {
+            let f = self.m * w + self.c * v_m + spring.spring_force(x_m).ok()?;
+            [w, f, x_m]
+                .iter()
+                .all(|q| q.is_finite())
+                .then_some((w, f, r_m.x - x_m))
+        };
+        let at_the_sample = || -> Result<(f64, f64, f64), PhysicsError> {
             let w = r_k.a + kd * e_v + kp * e_x + ki * state.integral;
             let f = self.m * w + self.c * v + spring.spring_force(x)?;
-            (w, f, e_x)
+            Ok((w, f, e_x))
+        };
+        // The compensation predicts the state at mid-step. Where that prediction leaves the
+        // spring model's range or overflows (a step far longer than the loop's time constant),
+        // the law falls back to the measured state: the command stays defined for every valid
+        // input, and an error never names a state the master did not set.
+        let (w, f_unsat, integrand) = match self.sampled_data_compensation && h > 0.0 {
+            true => match compensated() {
+                Some(done) => done,
+                None => at_the_sample()?,
+            },
+            false => at_the_sample()?,
         };
         let f_unsaturated = finite("F", f_unsat)?;
         let (f, saturated) = self.limits.clamp(f_unsaturated);

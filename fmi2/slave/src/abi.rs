@@ -5,8 +5,10 @@
 use super::Model;
 use super::instance::{Instance, Status, StatusKind};
 use super::logger::{Level, Logger};
+use super::registry::{self, Handle};
 use super::state::Call;
 use fmi::fmi2::binding::*;
+use std::any::TypeId;
 use std::ffi::{CStr, c_char};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -32,24 +34,30 @@ fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
-/// Runs `body` on the instance behind `c`, turning a NULL or foreign pointer into `fmi2Error`
-/// and a panic into `fmi2Fatal` (never unwinding into the master).
+/// Whether `c` is a live instance of model `M` that this library handed out.
+fn is_instance<M: Model>(c: fmi2Component) -> bool {
+    !c.is_null() && registry::is_live(c as usize, TypeId::of::<M>(), Handle::Instance)
+}
+
+/// Runs `body` on the instance behind `c`, turning a pointer that is not a live instance of this
+/// model (NULL, freed, foreign) into `fmi2Error` without reading through it, and a panic into
+/// `fmi2Fatal` (never unwinding into the master).
 ///
 /// # Safety
-/// `c` must be NULL or a pointer returned by [`instantiate`] for the same model and not freed.
+/// The master does not free `c` while the call runs (the FMI contract).
 unsafe fn with<M: Model>(
     c: fmi2Component,
     function: &'static str,
     body: impl FnOnce(&mut Instance<M>) -> Status,
 ) -> fmi2Status {
+    if !is_instance::<M>(c) {
+        return fmi2Status_fmi2Error;
+    }
     let ptr = c as *mut Instance<M>;
-    // SAFETY: by the contract above the pointer is NULL or a live instance of this model.
+    // SAFETY: the registry says this is a live instance of `M`, made by `instantiate`.
     let Some(instance) = (unsafe { ptr.as_mut() }) else {
         return fmi2Status_fmi2Error;
     };
-    if !instance.is_alive() {
-        return fmi2Status_fmi2Error;
-    }
     match catch_unwind(AssertUnwindSafe(|| body(instance))) {
         Ok(status) => status.into(),
         Err(payload) => {
@@ -170,25 +178,22 @@ pub unsafe fn instantiate<M: Model>(
         }
         // The resource location (NULL, a file URI, %-encoded or not) is accepted as given:
         // these models need no resource files.
-        Box::into_raw(Box::new(Instance::<M>::new(logger))) as fmi2Component
+        let c = Box::into_raw(Box::new(Instance::<M>::new(logger))) as fmi2Component;
+        registry::issue(c as usize, TypeId::of::<M>(), Handle::Instance);
+        c
     }));
     made.unwrap_or(std::ptr::null_mut())
 }
 
 /// # Safety
-/// `c` must be NULL or a live instance of `M`; it is invalid afterwards.
+/// `c` is invalid afterwards; anything but a live instance of `M` is ignored.
 pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
-    let ptr = c as *mut Instance<M>;
-    // SAFETY: NULL or a live instance, by contract.
-    let Some(instance) = (unsafe { ptr.as_mut() }) else {
-        return;
-    };
-    if !instance.is_alive() {
+    if c.is_null() || !registry::withdraw(c as usize, TypeId::of::<M>(), Handle::Instance) {
         return;
     }
-    instance.retire();
-    // SAFETY: created by `Box::into_raw` in `instantiate`, freed exactly once (now retired).
-    let boxed = unsafe { Box::from_raw(ptr) };
+    // SAFETY: created by `Box::into_raw` in `instantiate`, and withdrawn from the registry just
+    // now, so freed exactly once.
+    let boxed = unsafe { Box::from_raw(c as *mut Instance<M>) };
     let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
 }
 
@@ -372,30 +377,26 @@ pub unsafe fn unsupported<M: Model>(
 
 /// What an `fmi2FMUstate` handed to the master points at: the framed state bytes.
 struct Snapshot {
-    alive: u64,
-    guid: &'static str,
     bytes: Vec<u8>,
 }
 
-/// Marks a live snapshot.
-const SNAPSHOT_ALIVE: u64 = 0x464d_5573_6e61_7073;
-
-/// The live snapshot of model `M` behind `state`, if it is one.
+/// The snapshot of model `M` behind `state`, if the registry says it is a live one; nothing is
+/// read through any other pointer.
 ///
 /// # Safety
-/// `state` must be NULL or a pointer handed out by this FMU and not freed.
+/// The master does not free `state` while the call runs.
 unsafe fn snapshot<'a, M: Model>(state: fmi2FMUstate) -> Option<&'a mut Snapshot> {
-    // SAFETY: by contract NULL or one of our snapshots.
-    let s = unsafe { (state as *mut Snapshot).as_mut() }?;
-    (s.alive == SNAPSHOT_ALIVE && s.guid == M::GUID).then_some(s)
+    if state.is_null() || !registry::is_live(state as usize, TypeId::of::<M>(), Handle::State) {
+        return None;
+    }
+    // SAFETY: a live snapshot of `M`, made by `new_snapshot`.
+    unsafe { (state as *mut Snapshot).as_mut() }
 }
 
 fn new_snapshot<M: Model>(bytes: Vec<u8>) -> fmi2FMUstate {
-    Box::into_raw(Box::new(Snapshot {
-        alive: SNAPSHOT_ALIVE,
-        guid: M::GUID,
-        bytes,
-    })) as fmi2FMUstate
+    let state = Box::into_raw(Box::new(Snapshot { bytes })) as fmi2FMUstate;
+    registry::issue(state as usize, TypeId::of::<M>(), Handle::State);
+    state
 }
 
 /// # Safety
@@ -455,10 +456,10 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstat
             if slot.is_null() {
                 return Status::Ok;
             }
-            let Some(s) = snapshot::<M>(*slot) else {
+            if !registry::withdraw(*slot as usize, TypeId::of::<M>(), Handle::State) {
                 return inst.error(&format!("{f}: *FMUstate is not a state of this FMU"));
-            };
-            s.alive = 0;
+            }
+            // SAFETY: made by `new_snapshot` and withdrawn just now, so freed exactly once.
             drop(Box::from_raw(*slot as *mut Snapshot));
             *slot = std::ptr::null_mut();
             Status::Ok

@@ -27,12 +27,16 @@ pub enum StatusKind {
     Terminated,
 }
 
-/// Marks a live instance, to catch pointers that are not ours (freed, or another FMU's).
-const ALIVE: u64 = 0x464d_4932_616c_6976;
+/// How far `currentCommunicationPoint` may be from the instance's own time, and a step's end
+/// beyond `stopTime`, relative to the clock (not to the step): masters send points like
+/// 0.30000000000000004, and masters that add h step after step drift by about 1e-13 relative
+/// over 6,000 steps (Ecos, fmpy's SSP runner); 1e-10 leaves room for a million steps.
+pub const TIME_TOLERANCE: f64 = 1e-10;
 
-/// How far `currentCommunicationPoint` may be from the instance's own time, relative to the
-/// larger of that time and the step (masters send points like 0.30000000000000004).
-const TIME_TOLERANCE: f64 = 1e-9;
+/// The smallest relative tolerance `fmi2SetupExperiment` takes: below it the error-controlled
+/// integrator would ask for more digits than a double has (the unit roundoff is 1.1e-16) and
+/// spend its whole step budget.
+pub const MIN_TOLERANCE: f64 = 1e-14;
 
 /// What an FMU state holds: the instance's life cycle and clock, and the model's snapshot.
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -40,6 +44,7 @@ struct Frame<S> {
     /// [`State::code`] of the life-cycle state.
     life_cycle: u32,
     time: f64,
+    elapsed: f64,
     stop_time: Option<f64>,
     tolerance: Option<f64>,
     model: S,
@@ -49,18 +54,21 @@ struct Frame<S> {
 struct Saved<M> {
     state: State,
     time: f64,
+    elapsed: f64,
     stop_time: Option<f64>,
     tolerance: Option<f64>,
     model: M,
 }
 
 pub struct Instance<M: Model> {
-    alive: u64,
     pub logger: Logger,
     state: State,
     model: M,
     /// Time [s] of the last communication point, as the master counts it.
     time: f64,
+    /// Time [s] since the start time: the sum of the steps taken, which keeps the precision of
+    /// each step however large the start time is.
+    elapsed: f64,
     stop_time: Option<f64>,
     tolerance: Option<f64>,
     /// Keeps the texts handed out by `fmi2GetString` alive until the next call.
@@ -71,26 +79,16 @@ pub struct Instance<M: Model> {
 impl<M: Model> Instance<M> {
     pub fn new(logger: Logger) -> Self {
         Instance {
-            alive: ALIVE,
             logger,
             state: State::Instantiated,
             model: M::new(),
             time: 0.0,
+            elapsed: 0.0,
             stop_time: None,
             tolerance: None,
             strings: Vec::new(),
             warnings: Vec::new(),
         }
-    }
-
-    /// Whether this looks like a live instance of this model.
-    pub fn is_alive(&self) -> bool {
-        self.alive == ALIVE
-    }
-
-    /// Called before the memory is released.
-    pub fn retire(&mut self) {
-        self.alive = 0;
     }
 
     pub fn state(&self) -> State {
@@ -167,9 +165,11 @@ impl<M: Model> Instance<M> {
             return s;
         }
         if let Some(tol) = tolerance
-            && !(tol.is_finite() && tol > 0.0 && tol < 1.0)
+            && !(tol.is_finite() && (MIN_TOLERANCE..1.0).contains(&tol))
         {
-            return self.error(&format!("{f}: tolerance = {tol} must be in (0, 1)"));
+            return self.error(&format!(
+                "{f}: tolerance = {tol:e} must be in [{MIN_TOLERANCE:e}, 1): a relative accuracy a double can give"
+            ));
         }
         if !start_time.is_finite() {
             return self.error(&format!("{f}: startTime = {start_time} is not finite"));
@@ -183,6 +183,7 @@ impl<M: Model> Instance<M> {
         }
         self.tolerance = tolerance;
         self.time = start_time;
+        self.elapsed = 0.0;
         self.stop_time = stop_time;
         Status::Ok
     }
@@ -236,6 +237,7 @@ impl<M: Model> Instance<M> {
         self.model = M::new();
         self.state = State::Instantiated;
         self.time = 0.0;
+        self.elapsed = 0.0;
         self.stop_time = None;
         self.tolerance = None;
         self.strings.clear();
@@ -425,23 +427,28 @@ impl<M: Model> Instance<M> {
                 "{f}: communicationStepSize = {h} must be positive and finite"
             ));
         }
-        let slack = TIME_TOLERANCE * self.time.abs().max(h);
+        let slack = TIME_TOLERANCE * self.time.abs();
         if !t.is_finite() || (t - self.time).abs() > slack {
             return self.error(&format!(
                 "{f}: currentCommunicationPoint = {t:e} s, but the FMU is at t = {:e} s",
                 self.time
             ));
         }
+        let end = t + h;
+        if !end.is_finite() {
+            return self.error(&format!(
+                "{f}: a step of {h:e} s from {t:e} s ends at {end:e} s, which is not a time"
+            ));
+        }
         if let Some(stop) = self.stop_time
-            && t + h > stop + TIME_TOLERANCE * stop.abs().max(h)
+            && end > stop + TIME_TOLERANCE * stop.abs()
         {
             return self.error(&format!(
-                "{f}: a step to {:e} s passes stopTime = {stop:e} s",
-                t + h
+                "{f}: a step to {end:e} s passes stopTime = {stop:e} s"
             ));
         }
         self.warnings.clear();
-        let result = self.model.do_step(t, h, &mut self.warnings);
+        let result = self.model.do_step(self.elapsed, h, &mut self.warnings);
         let mut status = Status::Ok;
         for w in &self.warnings {
             self.logger.log(Level::Warning, &format!("{f}: {w}"));
@@ -450,15 +457,17 @@ impl<M: Model> Instance<M> {
         match result {
             Ok(()) => {
                 // Take the master's clock: it counts its own steps, so no drift builds up here.
-                self.time = t + h;
+                self.time = end;
+                self.elapsed += h;
                 status
             }
             Err(StepError::Discard { reached, message }) => {
-                self.time = reached;
+                self.time = t + reached;
+                self.elapsed += reached;
                 self.state = State::StepFailed;
                 self.logger.log(
                     Level::Discard,
-                    &format!("{f}: step from {t:e} s discarded at {reached:e} s: {message}"),
+                    &format!("{f}: step from {t:e} s discarded {reached:e} s into it: {message}"),
                 );
                 Status::Discard
             }
@@ -474,7 +483,15 @@ impl<M: Model> Instance<M> {
 
     /// The instance's complete state as framed, versioned bytes.
     pub fn save_state(&mut self) -> Result<Vec<u8>, Status> {
-        self.check(Call::FmuState, "fmi2GetFMUstate")?;
+        let f = "fmi2GetFMUstate";
+        self.check(Call::FmuState, f)?;
+        if self.state == State::Error {
+            // A state is for going back to, and no call leads out of the error state: restore
+            // a state saved before the error instead, or fmi2Reset.
+            return Err(self.error(&format!(
+                "{f}: the instance is in the error state, which no FMU state holds; set a state saved before the error, or call fmi2Reset"
+            )));
+        }
         Ok(self.state_bytes())
     }
 
@@ -482,6 +499,7 @@ impl<M: Model> Instance<M> {
         let frame = Frame {
             life_cycle: self.state.code(),
             time: self.time,
+            elapsed: self.elapsed,
             stop_time: self.stop_time,
             tolerance: self.tolerance,
             model: self.model.snapshot(),
@@ -506,20 +524,31 @@ impl<M: Model> Instance<M> {
                 frame.time
             )));
         }
+        if !(frame.elapsed.is_finite() && frame.elapsed >= 0.0) {
+            return Err(ModelError(format!(
+                "FMU state holds the time since the start {}",
+                frame.elapsed
+            )));
+        }
         if let Some(stop) = frame.stop_time
             && !stop.is_finite()
         {
             return Err(ModelError(format!("FMU state holds the stop time {stop}")));
         }
         if let Some(tol) = frame.tolerance
-            && !(tol.is_finite() && tol > 0.0 && tol < 1.0)
+            && !(tol.is_finite() && (MIN_TOLERANCE..1.0).contains(&tol))
         {
             return Err(ModelError(format!("FMU state holds the tolerance {tol}")));
         }
         let model = M::restore(frame.model)?;
+        if state == State::Error {
+            return Err(ModelError(
+                "FMU state holds the life-cycle state error, which no saved state can be in".into(),
+            ));
+        }
         let stepping = matches!(
             state,
-            State::StepComplete | State::StepFailed | State::Terminated | State::Error
+            State::StepComplete | State::StepFailed | State::Terminated
         );
         if model.initialized() != stepping {
             return Err(ModelError(format!(
@@ -534,6 +563,7 @@ impl<M: Model> Instance<M> {
         Ok(Saved {
             state,
             time: frame.time,
+            elapsed: frame.elapsed,
             stop_time: frame.stop_time,
             tolerance: frame.tolerance,
             model,
@@ -549,6 +579,7 @@ impl<M: Model> Instance<M> {
             Ok(saved) => {
                 self.state = saved.state;
                 self.time = saved.time;
+                self.elapsed = saved.elapsed;
                 self.stop_time = saved.stop_time;
                 self.tolerance = saved.tolerance;
                 self.model = saved.model;

@@ -10,6 +10,7 @@
 pub mod abi;
 pub mod instance;
 pub mod logger;
+pub mod registry;
 pub mod snapshot;
 pub mod state;
 pub mod variables;
@@ -53,8 +54,8 @@ impl<E: std::error::Error> From<E> for ModelError {
 /// Why a communication step did not complete.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StepError {
-    /// Only part of the step could be computed (`fmi2Discard`): the model stopped at time
-    /// `reached` [s] with a finite, consistent state.
+    /// Only part of the step could be computed (`fmi2Discard`): the model stopped `reached`
+    /// [s] into the step (0 ≤ reached < h) with a finite, consistent state.
     Discard { reached: f64, message: String },
     /// The step failed (`fmi2Error`); the model's state is what it was before the step, but
     /// the instance goes to the error state.
@@ -168,9 +169,16 @@ pub trait Model: Sized + Send + 'static {
     /// `exit_initialization` apply, or why it cannot be.
     fn restore(snapshot: Self::Snapshot) -> Result<Self, ModelError>;
 
-    /// Advance from `t` [s] by `h` [s] (> 0) with the inputs held. Warnings that do not stop
-    /// the step (a stress limit, say) go to `warnings`.
-    fn do_step(&mut self, t: f64, h: f64, warnings: &mut Vec<String>) -> Result<(), StepError>;
+    /// Advance by `h` [s] (> 0) with the inputs held, from `since_start` [s] after the
+    /// experiment's start time (the sum of the steps taken, so it keeps its precision whatever
+    /// the master's clock reads). Warnings that do not stop the step (a stress limit, say) go
+    /// to `warnings`.
+    fn do_step(
+        &mut self,
+        since_start: f64,
+        h: f64,
+        warnings: &mut Vec<String>,
+    ) -> Result<(), StepError>;
 }
 
 /// Sets one variable of a model through its stores: an input at once, a parameter on a copy

@@ -130,6 +130,8 @@ pub struct Plant {
     /// State (x [m], v [m/s]).
     y: Vector2<f64>,
     tolerance: f64,
+    /// The experiment's start time [s] (for the times the warnings name).
+    start_time: f64,
     /// Set when initialization ends.
     running: Option<Running>,
     /// Outputs of the current state (None: to be computed when read).
@@ -149,6 +151,7 @@ pub struct PlantSnapshot {
     /// (x [m], v [m/s]).
     y: [f64; 2],
     tolerance: f64,
+    start_time: f64,
     overstressed: bool,
     beyond_stroke: bool,
     /// The integrator's next step [s], once initialization has ended.
@@ -206,8 +209,9 @@ impl Plant {
     }
 
     /// Watches the excursions that deserve a warning, once each (the stress beyond sigma_ult,
-    /// x beyond the crank's stroke).
-    fn watch(&mut self, t: f64, warnings: &mut Vec<String>) {
+    /// x beyond the crank's stroke); `since_start` [s] is the time since the start.
+    fn watch(&mut self, since_start: f64, warnings: &mut Vec<String>) {
+        let t = self.start_time + since_start;
         let Some(run) = self.running.as_ref() else {
             return;
         };
@@ -244,6 +248,7 @@ impl Model for Plant {
             parameters,
             inputs: Inputs::default(),
             tolerance: Self::DEFAULT_TOLERANCE,
+            start_time: 0.0,
             running: None,
             outputs: None,
             overstressed: false,
@@ -293,6 +298,7 @@ impl Model for Plant {
 
     fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
         self.tolerance = experiment.tolerance;
+        self.start_time = experiment.start_time;
         Ok(())
     }
 
@@ -321,6 +327,7 @@ impl Model for Plant {
             inputs: self.inputs,
             y: [self.y[0], self.y[1]],
             tolerance: self.tolerance,
+            start_time: self.start_time,
             overstressed: self.overstressed,
             beyond_stroke: self.beyond_stroke,
             integrator_step: self.running.map(|run| run.integrator.h_next),
@@ -352,6 +359,7 @@ impl Model for Plant {
         plant.inputs = s.inputs;
         plant.y = y;
         plant.tolerance = s.tolerance;
+        plant.start_time = finite("start time", s.start_time)?;
         plant.overstressed = s.overstressed;
         plant.beyond_stroke = s.beyond_stroke;
         if let Some(h_next) = s.integrator_step {
@@ -368,7 +376,12 @@ impl Model for Plant {
         Ok(plant)
     }
 
-    fn do_step(&mut self, t: f64, h: f64, warnings: &mut Vec<String>) -> Result<(), StepError> {
+    fn do_step(
+        &mut self,
+        since_start: f64,
+        h: f64,
+        warnings: &mut Vec<String>,
+    ) -> Result<(), StepError> {
         let Some(run) = self.running.as_mut() else {
             return Err(StepError::Error("the model is not initialized".into()));
         };
@@ -379,19 +392,21 @@ impl Model for Plant {
             f: self.inputs.F,
         };
         let jet = |x: f64| mech.suspension.spring_jet(x);
+        // Over the step's own time [0, h], so that h keeps its full precision whatever the
+        // clock reads (at t = 1.7e9 s a double resolves only 2.4e-7 s).
         let result = run
             .integrator
-            .integrate(jet, &oscillator, t, self.y, t + h, &mut self.work);
+            .integrate(jet, &oscillator, 0.0, self.y, h, &mut self.work);
         self.outputs = None;
         match result {
             Ok(y) => {
                 self.y = y;
-                self.watch(t + h, warnings);
+                self.watch(since_start + h, warnings);
                 Ok(())
             }
             Err(stopped) => {
                 self.y = stopped.y;
-                self.watch(stopped.t, warnings);
+                self.watch(since_start + stopped.t, warnings);
                 let message = match stopped.reason {
                     StopReason::Refused(e) => e.to_string(),
                     StopReason::TooManySteps(n) => {
@@ -515,7 +530,7 @@ mod tests {
         let StepError::Discard { reached, .. } = outcome else {
             panic!("{outcome:?}")
         };
-        assert!(reached > t && reached < t + 1e-6);
+        assert!(reached > 0.0 && reached < 1e-6, "{reached} s into the step");
         assert!(p.y.iter().all(|v| v.is_finite()));
     }
 

@@ -77,10 +77,9 @@ pub struct Controller {
     built: Option<Built>,
     /// Whether initialization has ended.
     initialized: bool,
-    /// Time [s] of the current communication point.
+    /// Time [s] of the current communication point since the experiment's start time (the
+    /// profile's t = 0).
     t: f64,
-    /// Start time of the experiment [s]: the profile's t = 0.
-    t_start: f64,
     /// Step [s] the next force is computed for.
     h_next: f64,
     /// Integral of the error, as of `t`.
@@ -100,7 +99,6 @@ pub struct ControllerSnapshot {
     inputs: Inputs,
     initialized: bool,
     t: f64,
-    t_start: f64,
     h_next: f64,
     law: LawState,
     external: ExternalReference,
@@ -119,7 +117,7 @@ impl Controller {
         if let Some(o) = self.outputs {
             return Ok(o);
         }
-        let (t, h, inputs, state, t0) = (self.t, self.h_next, self.inputs, self.law, self.t_start);
+        let (t, h, inputs, state) = (self.t, self.h_next, self.inputs, self.law);
         let mut external = self.external;
         let memo = self.reference_memo;
         let mut new_memo = memo;
@@ -139,7 +137,7 @@ impl Controller {
                 let reference = |s: f64| match memo.get() {
                     (at, r) if at == s => r,
                     _ => {
-                        let r = profile.reference(&built.crank, s - t0);
+                        let r = profile.reference(&built.crank, s);
                         memo.set((s, r));
                         r
                     }
@@ -211,7 +209,6 @@ impl Model for Controller {
             built: None,
             initialized: false,
             t: 0.0,
-            t_start: 0.0,
             law: LawState::default(),
             external: ExternalReference::default(),
             outputs: None,
@@ -278,9 +275,8 @@ impl Model for Controller {
         })
     }
 
-    fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
-        self.t = experiment.start_time;
-        self.t_start = experiment.start_time;
+    fn enter_initialization(&mut self, _experiment: Experiment) -> Result<(), ModelError> {
+        self.t = 0.0;
         self.outputs = None;
         Ok(())
     }
@@ -303,7 +299,6 @@ impl Model for Controller {
             inputs: self.inputs,
             initialized: self.initialized,
             t: self.t,
-            t_start: self.t_start,
             h_next: self.h_next,
             law: self.law,
             external: self.external,
@@ -320,12 +315,17 @@ impl Model for Controller {
             ("v_ref_in", i.v_ref_in),
             ("a_ref_in", i.a_ref_in),
             ("time", s.t),
-            ("start time", s.t_start),
             ("next step", s.h_next),
             ("error integral", s.law.integral),
         ];
         if let Some((what, x)) = numbers.iter().find(|(_, x)| !x.is_finite()) {
             return Err(ModelError(format!("FMU state holds the {what} {x}")));
+        }
+        if !(s.h_next > 0.0 && s.t >= 0.0) {
+            return Err(ModelError(format!(
+                "FMU state holds the next step {} s at {} s after the start: a step is > 0 and time runs from 0",
+                s.h_next, s.t
+            )));
         }
         if !s.external.is_finite() {
             return Err(ModelError(
@@ -337,7 +337,6 @@ impl Model for Controller {
         c.inputs = s.inputs;
         c.initialized = s.initialized;
         c.t = s.t;
-        c.t_start = s.t_start;
         c.h_next = s.h_next;
         c.law = s.law;
         c.external = s.external;
@@ -348,7 +347,12 @@ impl Model for Controller {
         Ok(c)
     }
 
-    fn do_step(&mut self, t: f64, h: f64, _warnings: &mut Vec<String>) -> Result<(), StepError> {
+    fn do_step(
+        &mut self,
+        since_start: f64,
+        h: f64,
+        _warnings: &mut Vec<String>,
+    ) -> Result<(), StepError> {
         let outputs = self.outputs().map_err(|e| StepError::Refused(e.0))?;
         let built = self
             .built
@@ -361,7 +365,7 @@ impl Model for Controller {
             .map_err(|e| StepError::Error(e.to_string()))?;
         self.law = state;
         self.external = outputs.external;
-        self.t = t + h;
+        self.t = since_start + h;
         self.h_next = h;
         self.outputs = None;
         Ok(())
