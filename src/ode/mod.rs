@@ -1,15 +1,18 @@
 //! Error-controlled integrators for the models' ODEs.
 //!
-//! - [`dormand_prince`]: the Dormand–Prince 5(4) pair for any y' = f(t, y) — the general tool.
 //! - [`taylor`]: a Taylor-series method for the mechanical oscillator m ẍ + c ẋ + k(x) = F with F
-//!   held, which needs one evaluation of k and its derivatives per step — the plant's fast path.
+//!   held, which needs one evaluation of k and its derivatives per step — what the plant uses.
+//! - `dormand_prince` (tests only): the Dormand–Prince 5(4) pair for any y' = f(t, y), the
+//!   independent method the Taylor integrator is checked against.
 //!
 //! Both keep their step-size suggestion from one call to the next, land on the end time exactly,
 //! and stop with how far they got when the model refuses a state.
 
+#[cfg(test)]
 pub mod dormand_prince;
 pub mod taylor;
 
+#[cfg(test)]
 pub use dormand_prince::DormandPrince;
 pub use taylor::TaylorOscillator;
 

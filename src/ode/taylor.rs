@@ -18,7 +18,7 @@
 //! One step costs one jet evaluation (at its end point, which is also the next step's start) and
 //! about a hundred flops, against six right-hand-side evaluations for Dormand–Prince 5(4). A jet
 //! that refuses the end point (a stiffness model out of range) shrinks the step until the
-//! refusal is localized, as in [`DormandPrince`](super::DormandPrince).
+//! refusal is localized, as in the Dormand–Prince pair the tests compare it with.
 
 use super::{
     Refusal, Stepper, StopReason, Stopped, Tolerance, Work, full_growth_below, step_factor,
