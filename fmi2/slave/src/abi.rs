@@ -545,9 +545,14 @@ pub unsafe fn deserialize<M: Model>(
             if status != Status::Ok {
                 return status;
             }
-            match snapshot::<M>(*slot) {
-                Some(existing) => existing.bytes = bytes.to_vec(),
-                None => *slot = new_snapshot::<M>(bytes.to_vec()),
+            if slot.is_null() {
+                *slot = new_snapshot::<M>(bytes.to_vec());
+            } else if let Some(existing) = snapshot::<M>(*slot) {
+                existing.bytes = bytes.to_vec();
+            } else {
+                return inst.error(&format!(
+                    "{f}: *FMUstate is neither NULL nor a state of this FMU"
+                ));
             }
             Status::Ok
         })
