@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from . import plots
+from . import contract, plots
 from .master import (
     CONTROLLER_FMU,
     PLANT_FMU,
@@ -30,19 +30,23 @@ from .master import (
     static_curve,
 )
 
-MARGIN_DEG = 15.0  # the angle error is judged where the reference is this far from a dead centre
+#: The angle error is judged where the reference is this far from a dead centre (the contract's).
+MARGIN_DEG = contract.DEAD_CENTRE_MARGIN_DEG
 CASES = (ROOT / "cases" / "case1.json", ROOT / "cases" / "case2.json")
 
 
-def sigma_ult_of(case: dict, plant_fmu) -> float:
-    """sigma_ult from the case, else the plant's start value."""
-    if "sigma_ult" in case.get("plant", {}):
-        return float(case["plant"]["sigma_ult"])
+def sigma_ult_of(r: Result, plant_fmu) -> float:
+    """The stress limit the plant had in the run (the case's value, else its start value): the
+    limit of the contract's stress figure as read after initialization, else (a run that did not
+    get that far) the plant's start value."""
+    variable = contract.figure("peak_sigma").limit_variable
+    if variable in r.limits:
+        return r.limits[variable]
     from fmpy import read_model_description
 
+    name = contract.split(variable)[1]
     md = read_model_description(str(plant_fmu))
-    var = next(v for v in md.modelVariables if v.name == "sigma_ult")
-    return float(var.start)
+    return float(next(v for v in md.modelVariables if v.name == name).start)
 
 
 def progress_printer(name: str):
@@ -153,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         failed |= not r.ok
         d = out / name
         r.to_csv(d / "signals.csv")
-        sigma_ult = sigma_ult_of(case, args.plant)
+        sigma_ult = sigma_ult_of(r, args.plant)
         plots.case_plots(r, d, sigma_ult, MARGIN_DEG)
         rows.append(summary_row(r, sigma_ult))
 

@@ -1,8 +1,10 @@
 """Reference co-simulation master for the two FMUs of the product (FMI 2.0 Co-Simulation, fmpy's
 ``FMU2Slave``): the plant ``CompliantMechanism`` and the ``FeedbackLinearizingController``.
 
-Coupling (the controller's F depends directly on its inputs x and v, the plant's outputs do not
-depend on F):
+The names it reads, the wiring, the experiment's rules and the summary figures are those of the
+master contract, ``cosim/contract.json`` (read by ``cosim.contract``), which the native master
+reads too. Coupling (the controller's F depends directly on its inputs x and v, the plant's
+outputs do not depend on F):
 
     initialization mode:  plant x, v -> controller x, v;  controller F -> plant F
     each step k:          t_k = t0 + k h (steps are counted, never summed)
@@ -10,8 +12,8 @@ depend on F):
                           a_ref_in in the external-reference mode), read controller outputs,
                           set plant F, fmi2DoStep(t_k, h) on the plant, then on the controller.
 
-Every output of both FMUs is recorded at every communication point t_0 .. t_N (N + 1 samples) in SI
-units. A step that returns fmi2Discard or fmi2Error ends the run cleanly: the result keeps the
+Every output the contract names is recorded at every communication point t_0 .. t_N (N + 1 samples)
+in SI units. A step that returns fmi2Discard or fmi2Error ends the run cleanly: the result keeps the
 samples up to the last completed communication point, the status, the time reached and the
 FMU's log lines.
 
@@ -50,20 +52,13 @@ from fmpy.fmi2 import (
 )
 import fmpy
 
+from . import contract
+from .contract import CONTROLLER_OUTPUTS, PLANT_OUTPUTS, away_from_dead_centres  # noqa: F401 (re-exported)
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 PLANT_FMU = ROOT / "dist" / "CompliantMechanism.fmu"
 CONTROLLER_FMU = ROOT / "dist" / "FeedbackLinearizingController.fmu"
 
-#: Outputs of the plant, recorded every step (SI units).
-PLANT_OUTPUTS = ("x", "v", "theta", "F_spring", "u_beam", "sigma")
-#: Outputs of the controller, recorded every step (SI units).
-CONTROLLER_OUTPUTS = ("F", "x_ref", "v_ref", "a_ref", "theta_ref", "theta", "e_x", "e_theta")
-#: Units of the recorded signals (for CSV headers and plots).
-UNITS = {
-    "x": "m", "v": "m/s", "theta": "rad", "F_spring": "N", "u_beam": "1", "sigma": "Pa",
-    "F": "N", "x_ref": "m", "v_ref": "m/s", "a_ref": "m/s2", "theta_ref": "rad",
-    "e_x": "m", "e_theta": "rad",
-}
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 ReferenceFn = Callable[[float], "tuple[float, float, float]"]
@@ -178,7 +173,7 @@ class Slave:
         if not logging_on:
             # Errors are always logged; a master also wants to hear of warnings and discards.
             declared = {c.name for c in self.md.logCategories}
-            wanted = [c for c in ("logStatusWarning", "logStatusDiscard", "logStatusError") if c in declared]
+            wanted = [c for c in contract.LOG_CATEGORIES if c in declared]
             if wanted:
                 self.fmu.setDebugLogging(True, wanted)
 
@@ -351,6 +346,8 @@ class Result:
     fmu_time: float  # inside FMI calls (including ctypes marshalling) during the loop [s]
     warnings: int  # steps that returned fmi2Warning
     log: list[LogRecord] = field(default_factory=list)
+    units: dict[str, str] = field(default_factory=dict)  # column name -> unit (the FMUs' own)
+    limits: dict[str, float] = field(default_factory=dict)  # the figures' limits read, ROLE.NAME -> value
 
     @property
     def ok(self) -> bool:
@@ -363,17 +360,19 @@ class Result:
 
     def columns(self) -> dict[str, np.ndarray]:
         """All signals under the names `time`, `plant.<name>`, `controller.<name>`."""
-        cols = {"time": self.time}
+        cols = {contract.TIME_COLUMN: self.time}
         cols.update({f"plant.{k}": v for k, v in self.plant.items()})
         cols.update({f"controller.{k}": v for k, v in self.controller.items()})
         return cols
 
+    def header(self) -> list[str]:
+        """CSV header cells: `name [unit]`, the unit as the FMU declares it."""
+        return [f"{k} [{self.units.get(k, '')}]" for k in self.columns()]
+
     def to_csv(self, path: str | pathlib.Path) -> None:
         """Writes every signal, SI units, one row per communication point."""
         cols = self.columns()
-        header = ",".join(
-            f"{k} [{UNITS.get(k.split('.')[-1], 's')}]" for k in cols
-        )
+        header = ",".join(self.header())
         data = np.column_stack(list(cols.values()))
         path = pathlib.Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -387,19 +386,43 @@ class Result:
             + (f"; {self.message}" if self.message else "")
         )
 
+    def figures(self) -> dict[str, float]:
+        """The contract's summary figures [SI] (name -> value)."""
+        return contract.figures(self.columns())
+
+    def figures_line(self) -> str:
+        """The contract's summary figures as printed: 'peak |x| = 37.7206 um, ...'."""
+        return contract.figures_line(self.figures(), self.limits)
+
 
 # --------------------------------------------------------------------------------------------
 # The master
 # --------------------------------------------------------------------------------------------
 
 
-def _steps(t0: float, stop: float, h: float) -> int:
-    if not (h > 0 and math.isfinite(h)):
-        raise ValueError(f"step_size = {h} must be positive and finite")
-    n = int(round((stop - t0) / h))
-    if n < 1 or abs(t0 + n * h - stop) > 1e-6 * h:
-        raise ValueError(f"stop_time - start_time = {stop - t0:g} s is not a whole number of steps of {h:g} s")
-    return n
+def _step_size(spec: dict, step_size: float | None, slaves: Mapping[str, Slave]) -> float:
+    """The step: given, else the case's, else the DefaultExperiment stepSize of the controller
+    FMU, then of the plant (the contract's rule)."""
+    if step_size is not None:
+        return float(step_size)
+    if spec.get("step_size") is not None:
+        return float(spec["step_size"])
+    for role in ("controller", "plant"):
+        de = slaves[role].md.defaultExperiment
+        if de is not None and de.stepSize is not None:
+            return float(de.stepSize)
+    raise ValueError("no step size: give one (step_size) or use FMUs with a DefaultExperiment")
+
+
+def _stop_time_variable(slaves: Mapping[str, Slave]) -> tuple[Slave, str]:
+    """The FMU and variable the stop time comes from when the case gives none; a ValueError
+    when that FMU lacks it."""
+    role, name = contract.STOP_TIME_VARIABLE
+    slave = slaves[role]
+    if name not in slave.variables:
+        raise ValueError(f"no stop time: the case gives none and the {role} FMU {slave.md.modelName} "
+                         f"has no variable '{name}' to take it from (set stop_time)")
+    return slave, name
 
 
 def run_case(
@@ -419,52 +442,81 @@ def run_case(
         `stop_time`, optionally `start_time` (default 0), `tolerance` (for the plant's integrator,
         passed to fmi2SetupExperiment; default: the FMU's own) and `name`.
     overrides: applied on top of the case (see `merge`).
-    step_size, stop_time: override the case's. Unless the case sets the controller's T_s, it is
-        set to the step size (the step its compensation assumes before the first fmi2DoStep).
+    step_size, stop_time: override the case's. Without a step size the FMUs' DefaultExperiment
+        gives it; without a stop time it is start_time + the controller's `profile_duration`,
+        read after fmi2EnterInitializationMode (a ValueError if the FMU has none). Unless the case
+        sets the controller's T_s, it is set to the step size (the step its compensation assumes
+        before the first fmi2DoStep). All of this is the contract's (`cosim/contract.json`).
     progress(k, n, t): called about every 1 % of the steps and at the end.
     reference_fn(t) -> (x_ref, v_ref, a_ref): the external reference, set as x_ref_in, v_ref_in,
         a_ref_in at every communication point (use it with the controller's `reference` = 2).
     """
     t_wall = time.perf_counter()
     spec = merge(load_case(case), overrides)
-    h = float(step_size if step_size is not None else spec["step_size"])
-    t0 = float(spec.get("start_time", 0.0))
-    stop = float(stop_time if stop_time is not None else spec["stop_time"])
-    n = _steps(t0, stop, h)
+    t0 = float(spec.get("start_time", contract.DEFAULT_START_TIME))
+    if stop_time is None and spec.get("stop_time") is not None:
+        stop_time = spec["stop_time"]
+    stop = float(stop_time) if stop_time is not None else None
+    h = float(step_size if step_size is not None else spec.get("step_size") or 0.0)
+    n = contract.steps(t0, stop, h) if stop is not None and h else None
     tolerance = spec.get("tolerance")
 
     log: list[LogRecord] = []
     plant = controller = None
     n_p, n_c = len(PLANT_OUTPUTS), len(CONTROLLER_OUTPUTS)
-    rec_p = np.full((n + 1, n_p), np.nan)
-    rec_c = np.full((n + 1, n_c), np.nan)
+    rec_p = np.full((0, n_p), np.nan)
+    rec_c = np.full((0, n_c), np.nan)
     status, message, t_end, done, warnings = "OK", "", t0, 0, 0
     fmu_time = 0.0
     loop_time = 0.0
     perf = time.perf_counter
     recorded = 0  # valid rows of rec_p / rec_c
     stepping = None  # the slave whose fmi2DoStep is running
+    limits: dict[str, float] = {}
     phase = "instantiation"
     try:
         plant = Slave(plant_fmu, "plant", log, echo=echo_log)
         controller = Slave(controller_fmu, "controller", log, echo=echo_log)
+        slaves = {"plant": plant, "controller": controller}
+        h = _step_size(spec, step_size, slaves)
+        if n is None and stop is not None:
+            n = contract.steps(t0, stop, h)
+        duration_from = _stop_time_variable(slaves) if stop is None else None
+        units = {contract.TIME_COLUMN: contract.TIME_UNIT}
+        for role, slave in slaves.items():
+            units.update({f"{role}.{name}": slave.variable(name).unit or "" for name in contract.OUTPUTS[role]})
         t_loop = perf()
         try:
             phase = "initialization"
-            for slave, values in ((plant, spec["plant"]), (controller, spec["controller"])):
-                slave.set_all(values)
+            for role, slave in slaves.items():
+                slave.set_all(spec[role])
                 slave.fmu.setupExperiment(tolerance=tolerance, startTime=t0, stopTime=stop)
-            if "T_s" in controller.variables and "T_s" not in spec["controller"]:
+            role, name = contract.STEP_SIZE_PARAMETER
+            if name in slaves[role].variables and name not in spec[role]:
                 # The step the controller's held-force compensation assumes before its first
                 # fmi2DoStep (later it uses the last step's size): this master's step.
-                controller.set("T_s", h)
+                slaves[role].set(name, h)
             plant.fmu.enterInitializationMode()
             controller.fmu.enterInitializationMode()
+            if duration_from is not None:
+                slave, name = duration_from
+                duration = slave.get(name)
+                if not (math.isfinite(duration) and duration > 0):
+                    raise ValueError(f"no stop time: the case gives none and the {name} of "
+                                     f"{slave.md.modelName} is {duration} s")
+                stop = t0 + duration
+                n = contract.steps(t0, stop, h)
+            rec_p = np.full((n + 1, n_p), np.nan)
+            rec_c = np.full((n + 1, n_c), np.nan)
 
             read_p, out_p = plant.reader(PLANT_OUTPUTS)
             read_c, out_c = controller.reader(CONTROLLER_OUTPUTS)
-            write_cx, in_cx = controller.writer(("x", "v"))
-            write_pf, in_pf = plant.writer(("F",))
+            to_c = contract.wiring("plant", "controller")
+            to_p = contract.wiring("controller", "plant")
+            write_cx, in_cx = controller.writer([inp for _, inp in to_c])
+            write_pf, in_pf = plant.writer([inp for _, inp in to_p])
+            from_p = list(enumerate(PLANT_OUTPUTS.index(out) for out, _ in to_c))
+            from_c = list(enumerate(CONTROLLER_OUTPUTS.index(out) for out, _ in to_p))
             write_ref = in_ref = None
             if reference_fn is not None:
                 write_ref, in_ref = controller.writer(("x_ref_in", "v_ref_in", "a_ref_in"))
@@ -474,8 +526,8 @@ def run_case(
                 time spent in FMI calls."""
                 a = perf()
                 read_p()
-                in_cx[0] = out_p[0]
-                in_cx[1] = out_p[1]
+                for j, i in from_p:
+                    in_cx[j] = out_p[i]
                 write_cx()
                 b = perf()
                 if write_ref is not None:
@@ -484,7 +536,8 @@ def run_case(
                 if write_ref is not None:
                     write_ref()
                 read_c()
-                in_pf[0] = out_c[0]
+                for j, i in from_c:
+                    in_pf[j] = out_c[i]
                 write_pf()
                 d = perf()
                 rec_p[k] = out_p
@@ -495,6 +548,11 @@ def run_case(
             exchange(0, t0)
             plant.fmu.exitInitializationMode()
             controller.fmu.exitInitializationMode()
+            for f in contract.FIGURES:
+                if f.limit_variable is not None:
+                    role, name = contract.split(f.limit_variable)
+                    if name in slaves[role].variables and slaves[role].variable(name).type == "Real":
+                        limits[f.limit_variable] = slaves[role].get(name)
 
             phase = "stepping"
             every = max(1, n // 100)
@@ -555,7 +613,7 @@ def run_case(
         controller={name: rec_c[:m, i].copy() for i, name in enumerate(CONTROLLER_OUTPUTS)},
         step_size=h,
         steps=done,
-        steps_planned=n,
+        steps_planned=n or 0,
         status=status,
         t_end=t_end,
         message=message,
@@ -564,6 +622,8 @@ def run_case(
         fmu_time=fmu_time,
         warnings=warnings,
         log=log,
+        units=units,
+        limits=limits,
     )
     if progress is not None and result.ok:
         progress(n, n, t_end)
@@ -653,37 +713,21 @@ def static_curve(
 # --------------------------------------------------------------------------------------------
 
 
-def away_from_dead_centres(theta_ref: np.ndarray, margin_deg: float = 15.0) -> np.ndarray:
-    """Mask of the samples whose crank reference is at least `margin_deg` from both dead centres
-    (θ = 0 and π): near them x'(θ) → 0 and a shuttle error maps to a large angle error."""
-    margin = math.radians(margin_deg)
-    return np.minimum(theta_ref, math.pi - theta_ref) >= margin
-
-
-def max_abs_e_theta_deg(result: Result, margin_deg: float = 15.0, t_from: float | None = None) -> float:
-    """max |e_theta| [deg] over the samples whose reference is ≥ margin from a dead centre."""
-    c = result.controller
-    mask = away_from_dead_centres(c["theta_ref"], margin_deg)
+def max_abs_e_theta_deg(result: Result, margin_deg: float | None = None, t_from: float | None = None) -> float:
+    """max |e_theta| [deg] over the samples whose reference is ≥ margin (default: the contract's)
+    from a dead centre: the contract's figure `max_e_theta`, optionally from `t_from` on."""
+    cols = result.columns()
+    mask = away_from_dead_centres(cols[contract.DEAD_CENTRE_SIGNAL], margin_deg)
     if t_from is not None:
         mask &= result.time >= t_from
-    return float(np.degrees(np.max(np.abs(c["e_theta"][mask])))) if mask.any() else float("nan")
+    e = cols[contract.figure("max_e_theta").signal]
+    return float(np.degrees(np.max(np.abs(e[mask])))) if mask.any() else float("nan")
 
 
-def dwell_ends(time_: np.ndarray, theta_ref: np.ndarray, min_duration: float = 1e-6) -> list[tuple[int, float, float]]:
-    """Dwells found as runs of exactly constant theta_ref lasting ≥ `min_duration` [s]:
-    (index of the run's last sample, its time [s], the dwell angle [rad]). A hold segment of a
-    profile returns its angle exactly, a move never stays on one value for a microsecond."""
-    same = np.concatenate(([False], theta_ref[1:] == theta_ref[:-1]))
-    ends = []
-    i, n = 0, len(theta_ref)
-    while i < n:
-        j = i
-        while j + 1 < n and same[j + 1]:
-            j += 1
-        if time_[j] - time_[i] >= min_duration * (1 - 1e-9):
-            ends.append((j, float(time_[j]), float(theta_ref[j])))
-        i = j + 1
-    return ends
+def dwell_ends(time_: np.ndarray, theta_ref: np.ndarray, min_duration: float | None = None) -> list[tuple[int, float, float]]:
+    """The contract's dwells of `theta_ref` (see `cosim.contract.dwell_ends`): (index of the run's
+    last sample, its time [s], the dwell angle [rad])."""
+    return contract.dwell_ends(time_, theta_ref, min_duration)
 
 
 # --------------------------------------------------------------------------------------------
@@ -711,8 +755,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--csv", help="write every signal to this CSV file")
     ap.add_argument("--plant", default=str(PLANT_FMU), help="plant FMU (default: dist/CompliantMechanism.fmu)")
     ap.add_argument("--controller", default=str(CONTROLLER_FMU), help="controller FMU")
-    ap.add_argument("--step-size", type=float, help="communication step [s] (default: the case's)")
-    ap.add_argument("--stop-time", type=float, help="stop time [s] (default: the case's)")
+    ap.add_argument("--step-size", type=float, help="communication step [s] (default: the case's, else the FMUs')")
+    ap.add_argument("--stop-time", type=float,
+                    help="stop time [s] (default: the case's, else the controller FMU's profile_duration)")
     ap.add_argument("--set", action="append", default=[], type=_parse_assignment, metavar="FMU.NAME=VALUE",
                     help="override a parameter, e.g. --set controller.Ki=0 (repeatable)")
     ap.add_argument("--log", action="store_true", help="echo the FMUs' log lines")
@@ -730,14 +775,15 @@ def main(argv: list[str] | None = None) -> int:
             last[0] = pct // 10
             print(f"  {pct:3d} %  t = {t * 1e6:8.2f} us", file=sys.stderr, flush=True)
 
-    r = run_case(args.case, args.plant, args.controller, overrides=overrides or None,
-                 step_size=args.step_size, stop_time=args.stop_time, progress=progress, echo_log=args.log)
+    try:
+        r = run_case(args.case, args.plant, args.controller, overrides=overrides or None,
+                     step_size=args.step_size, stop_time=args.stop_time, progress=progress, echo_log=args.log)
+    except (ValueError, KeyError, TypeError) as e:  # a case that does not fit the FMUs or the contract
+        print(f"{ap.prog}: {e.args[0] if e.args else e}", file=sys.stderr)
+        return 2
     print(r.summary())
     if len(r.time):
-        x = r.plant["x"]
-        print(f"  peak |x| = {np.max(np.abs(x)) * 1e6:.4f} um, peak u_beam = {np.max(np.abs(r.plant['u_beam'])):.4f}, "
-              f"max |e_theta| (>= 15 deg from dead centres) = {max_abs_e_theta_deg(r):.5f} deg, "
-              f"max sigma = {np.max(np.abs(r.plant['sigma'])) / 1e6:.1f} MPa, max |F| = {np.max(np.abs(r.controller['F'])) * 1e6:.2f} uN")
+        print("  " + r.figures_line())
     if args.csv:
         r.to_csv(args.csv)
         print(f"  wrote {args.csv}")

@@ -13,7 +13,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .master import Result, StaticCurve, away_from_dead_centres  # noqa: E402
+from .contract import DEAD_CENTRE_MARGIN_DEG, DEAD_CENTRE_SIGNAL, away_from_dead_centres  # noqa: E402
+from .master import Result, StaticCurve  # noqa: E402
 
 US = 1e6
 DEG = 180.0 / np.pi
@@ -32,15 +33,17 @@ def _save(fig, path: pathlib.Path) -> pathlib.Path:
 
 def _shade_near_dead_centres(ax, r: Result, margin_deg: float) -> None:
     """Grey bands where the crank reference is within `margin_deg` of a dead centre."""
-    near = ~away_from_dead_centres(r.controller["theta_ref"], margin_deg)
+    near = ~away_from_dead_centres(r.columns()[DEAD_CENTRE_SIGNAL], margin_deg)
     if near.any():
         t = r.time * US
         ax.fill_between(t, 0, 1, where=near, transform=ax.get_xaxis_transform(), color="0.85",
                         step="mid", label=f"reference < {margin_deg:g}° from a dead centre")
 
 
-def case_plots(r: Result, outdir: str | pathlib.Path, sigma_ult: float, margin_deg: float = 15.0) -> list[pathlib.Path]:
-    """crank.png, shuttle.png, errors.png, force.png, stress.png for one run."""
+def case_plots(r: Result, outdir: str | pathlib.Path, sigma_ult: float,
+               margin_deg: float = DEAD_CENTRE_MARGIN_DEG) -> list[pathlib.Path]:
+    """crank.png, shuttle.png, errors.png, force.png, stress.png for one run (the band near the
+    dead centres: `margin_deg`, by default the contract's)."""
     out = pathlib.Path(outdir)
     t = r.time * US
     p, c = r.plant, r.controller

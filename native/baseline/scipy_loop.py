@@ -42,6 +42,9 @@ from scipy.interpolate import CubicSpline
 from scipy.special import elliprd, elliprf
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+from cosim.contract import away_from_dead_centres  # noqa: E402
+
 DEG = math.pi / 180.0
 
 # The controller FMU's presets (src/control/profile.rs), for theta0 = 30 deg.
@@ -406,9 +409,9 @@ def read_master_csv(path: str) -> dict:
 
 
 def errors(sim: dict, ref: dict) -> tuple[float, float, float]:
-    """(max |dx| / peak |x|, max |d e_theta| [deg] where the reference is >= 15 deg from a dead
-    centre, max |dF| / peak |F|) of `sim` against `ref`."""
-    mask = np.minimum(ref["theta_ref"], math.pi - ref["theta_ref"]) >= math.radians(15.0)
+    """(max |dx| / peak |x|, max |d e_theta| [deg] where the reference is at least the master
+    contract's margin from a dead centre, max |dF| / peak |F|) of `sim` against `ref`."""
+    mask = away_from_dead_centres(ref["theta_ref"])
     ex = np.max(np.abs(sim["x"] - ref["x"])) / np.max(np.abs(ref["x"]))
     eth = math.degrees(np.max(np.abs(sim["e_theta"][mask] - ref["e_theta"][mask])))
     ef = np.max(np.abs(sim["F"] - ref["F"])) / np.max(np.abs(ref["F"]))
@@ -432,7 +435,7 @@ def main() -> None:
     table = ElasticaTable()
     table_time = time.perf_counter() - t
     sim = simulate(case, args.rtol, table, args.spline_call)
-    mask = np.minimum(sim["theta_ref"], math.pi - sim["theta_ref"]) >= math.radians(15.0)
+    mask = away_from_dead_centres(sim["theta_ref"])
     res = {
         "steps": sim["steps"], "loop_time": sim["loop_time"], "rhs_evaluations": sim["rhs_evaluations"],
         "rtol": args.rtol, "spline_call": args.spline_call, "table_time": table_time, "table_max_rel_error": table.max_relative_error(),
