@@ -43,9 +43,7 @@ def read_csv(path):
 
 
 def python_header(result):
-    from cosim.master import UNITS
-
-    return [f"{k} [{UNITS.get(k.split('.')[-1], 's')}]" for k in result.columns()]
+    return result.header()
 
 
 def assert_same_columns(csv, result):

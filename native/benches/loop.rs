@@ -188,10 +188,9 @@ impl Bench {
             "\n[2] the plant's fmi2DoStep through the .so, F set before every step (median of 5 runs)"
         );
         let f_vr = self.plant.real_vrs(&["F"]).expect("F");
-        let out_vrs = self
-            .plant
-            .real_vrs(&master::PLANT_OUTPUTS)
-            .expect("outputs");
+        let outputs = &cosim_native::contract::contract().plant_outputs;
+        let names: Vec<&str> = outputs.iter().map(String::as_str).collect();
+        let out_vrs = self.plant.real_vrs(&names).expect("outputs");
         for model in [1, 2, 3] {
             let label = ["exact", "rational_fit", "linear"][model - 1];
             for h in [50e-9, 1e-6] {
@@ -213,7 +212,7 @@ impl Bench {
                 let mut step = Vec::new();
                 let mut set = Vec::new();
                 let mut full = Vec::new();
-                let mut out = [0.0; 6];
+                let mut out = vec![0.0; out_vrs.len()];
                 let mut t = 0.0;
                 let mut k = 0;
                 for _ in 0..runs {
@@ -335,11 +334,11 @@ impl Bench {
             let r = master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
             assert!(r.ok(), "{}", r.summary());
             let m = monolithic::run(&self.case2, &ex).expect("floor");
-            same &= r.rows.len() == m.rows.len()
-                && r.rows
+            same &= r.samples().len() == m.samples().len()
+                && r.samples()
                     .iter()
-                    .zip(&m.rows)
-                    .all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+                    .zip(m.samples())
+                    .all(|(x, y)| x.to_bits() == y.to_bits());
             native.push(r.loop_time);
             native_wall.push(r.wall_time);
             floor.push(m.loop_time);
@@ -655,13 +654,13 @@ impl Bench {
         } else if what == "profile-floor" {
             let ex = self.experiment(&self.case2);
             for _ in 0..3 {
-                black_box(monolithic::run(&self.case2, &ex).expect("floor").rows.len());
+                black_box(monolithic::run(&self.case2, &ex).expect("floor").len());
             }
         } else {
             for _ in 0..3 {
                 let r =
                     master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
-                black_box(r.rows.len());
+                black_box(r.len());
             }
         }
         println!("{what}: done");

@@ -147,26 +147,18 @@ impl Case {
         }
     }
 
+    /// The parameters the case sets on the FMU of `role`.
+    pub fn parameters(&self, role: crate::contract::Role) -> &Map<String, Value> {
+        match role {
+            crate::contract::Role::Plant => &self.plant,
+            crate::contract::Role::Controller => &self.controller,
+        }
+    }
+
     /// The controller's profile text, when the case sets one.
     pub fn profile(&self) -> Option<&str> {
         self.controller.get("profile").and_then(Value::as_str)
     }
-}
-
-/// Number of communication steps from `t0` to `stop` with step `h`: round((stop − t0)/h), which
-/// must land on `stop` within 1e-6 h (steps are counted, t_k = t0 + k h, never summed).
-pub fn steps(t0: f64, stop: f64, h: f64) -> Result<usize, String> {
-    if !(h > 0.0 && h.is_finite()) {
-        return Err(format!("step_size = {h} must be positive and finite"));
-    }
-    let n = ((stop - t0) / h).round_ties_even();
-    if !(1.0..1e12).contains(&n) || (t0 + n * h - stop).abs() > 1e-6 * h {
-        return Err(format!(
-            "stop_time - start_time = {} s is not a whole number of steps of {h} s",
-            stop - t0
-        ));
-    }
-    Ok(n as usize)
 }
 
 #[cfg(test)]
@@ -201,14 +193,5 @@ mod tests {
         assert_eq!(keys, ["r", "l"]);
         assert_eq!(c.controller.keys().collect::<Vec<_>>(), ["profile", "r"]);
         assert_eq!(c.profile(), Some("case2"));
-    }
-
-    #[test]
-    fn steps_are_counted_like_the_python_master() {
-        assert_eq!(steps(0.0, 1.2e-4, 2e-8), Ok(6000));
-        assert_eq!(steps(0.0, 1.5e-4, 2e-8), Ok(7500));
-        assert!(steps(0.0, 1.5e-4, 7e-9).is_err());
-        assert!(steps(0.0, 0.0, 1e-8).is_err());
-        assert!(steps(0.0, 1.0, 0.0).is_err());
     }
 }

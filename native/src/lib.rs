@@ -3,6 +3,7 @@
 //! import side. It runs the same exchange as the Python reference master (`cosim/master.py`) and
 //! gives the same numbers, at the cost of the FMUs' own arithmetic.
 //!
+//! - [`contract`]: the master contract (`cosim/contract.json`): names, wiring, rules, figures.
 //! - [`case`]: case files and `FMU.NAME=VALUE` overrides.
 //! - [`variables`]: an FMU's variables by name (type, value reference, unit, enumeration items).
 //! - [`slave`]: one FMU, unpacked ([`slave::Fmu`]) and instantiated ([`slave::Slave`]).
@@ -12,6 +13,7 @@
 //! - [`logging`]: the FMUs' log lines.
 
 pub mod case;
+pub mod contract;
 pub mod logging;
 pub mod master;
 pub mod monolithic;

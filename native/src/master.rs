@@ -1,5 +1,6 @@
 //! The closed loop of the plant and the controller FMU, with exactly the exchange of the Python
-//! reference master (`cosim/master.py`), so both give the same numbers:
+//! reference master (`cosim/master.py`), so both give the same numbers. The names, the wiring
+//! and the experiment's rules are the master contract's (`cosim/contract.json`, [`contract`]):
 //!
 //! ```text
 //! each FMU:            set the case's parameters by name, fmi2SetupExperiment(tol, t0, stop)
@@ -14,27 +15,12 @@
 //! samples of the completed communication points. The loop allocates nothing: the record is
 //! reserved for all n + 1 samples, and each exchange is four batched get/set calls.
 
-use crate::case::{Case, steps};
+use crate::case::Case;
+use crate::contract::{Contract, Role, contract};
 use crate::logging;
-use crate::record::{COLUMNS, Record, Status};
+use crate::record::{Record, Status};
 use crate::slave::{CallFailure, Fmu, SetError, Slave};
 use std::time::Instant;
-
-/// The plant's outputs, recorded every step (x and v first: they go to the controller).
-pub const PLANT_OUTPUTS: [&str; 6] = ["x", "v", "theta", "F_spring", "u_beam", "sigma"];
-/// The controller's outputs, recorded every step (F first: it goes to the plant).
-pub const CONTROLLER_OUTPUTS: [&str; 8] = [
-    "F",
-    "x_ref",
-    "v_ref",
-    "a_ref",
-    "theta_ref",
-    "theta",
-    "e_x",
-    "e_theta",
-];
-const NP: usize = PLANT_OUTPUTS.len();
-const NC: usize = CONTROLLER_OUTPUTS.len();
 
 /// The experiment a case resolves to.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,7 +52,7 @@ pub fn experiment(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Experime
         start_time: t0,
         stop_time: stop,
         step_size: h,
-        steps: steps(t0, stop, h)?,
+        steps: contract().steps(t0, stop, h)?,
         tolerance: case.tolerance,
     })
 }
@@ -84,43 +70,68 @@ fn profile_duration(case: &Case) -> Option<f64> {
         .filter(|d| *d > 0.0)
 }
 
-/// Value references the loop uses, looked up once.
+/// Value references the loop uses, looked up once, and the values wired from one FMU to the
+/// other (by index among the recorded outputs).
 struct Wiring {
-    plant_out: [u32; NP],
-    plant_f: [u32; 1],
-    controller_in: [u32; 2],
-    controller_out: [u32; NC],
-}
-
-fn array<const N: usize>(v: Vec<u32>) -> [u32; N] {
-    v.try_into().expect("one value reference per name")
+    plant_out: Vec<u32>,
+    controller_out: Vec<u32>,
+    /// The controller's inputs set from the plant's outputs: value references, source indices
+    /// among the plant's outputs, and the values being set.
+    controller_in: Vec<u32>,
+    controller_from: Vec<usize>,
+    controller_values: Vec<f64>,
+    /// The same for the plant's inputs set from the controller's outputs.
+    plant_in: Vec<u32>,
+    plant_from: Vec<usize>,
+    plant_values: Vec<f64>,
 }
 
 impl Wiring {
-    fn new(plant: &Fmu, controller: &Fmu) -> Result<Self, String> {
+    fn new(c: &Contract, plant: &Fmu, controller: &Fmu) -> Result<Self, String> {
+        let names = |role| {
+            c.outputs(role)
+                .iter()
+                .map(String::as_str)
+                .collect::<Vec<_>>()
+        };
+        let to_controller = c.links(Role::Plant, Role::Controller);
+        let to_plant = c.links(Role::Controller, Role::Plant);
+        fn inputs<'a>(links: &[(usize, &'a str)]) -> Vec<&'a str> {
+            links.iter().map(|(_, n)| *n).collect()
+        }
         Ok(Wiring {
-            plant_out: array(plant.real_vrs(&PLANT_OUTPUTS)?),
-            plant_f: array(plant.real_vrs(&["F"])?),
-            controller_in: array(controller.real_vrs(&["x", "v"])?),
-            controller_out: array(controller.real_vrs(&CONTROLLER_OUTPUTS)?),
+            plant_out: plant.real_vrs(&names(Role::Plant))?,
+            controller_out: controller.real_vrs(&names(Role::Controller))?,
+            controller_in: controller.real_vrs(&inputs(&to_controller))?,
+            controller_from: to_controller.iter().map(|(i, _)| *i).collect(),
+            controller_values: vec![0.0; to_controller.len()],
+            plant_in: plant.real_vrs(&inputs(&to_plant))?,
+            plant_from: to_plant.iter().map(|(i, _)| *i).collect(),
+            plant_values: vec![0.0; to_plant.len()],
         })
     }
-}
 
-/// Plant outputs → controller → plant F at one communication point; returns the sample.
-#[inline]
-fn exchange(
-    w: &Wiring,
-    plant: &mut Slave,
-    controller: &mut Slave,
-) -> Result<[f64; COLUMNS], CallFailure> {
-    let mut row = [0.0; COLUMNS];
-    let (p, c) = row.split_at_mut(NP);
-    plant.get_reals(&w.plant_out, p)?;
-    controller.set_reals(&w.controller_in, &p[..2])?;
-    controller.get_reals(&w.controller_out, c)?;
-    plant.set_reals(&w.plant_f, &c[..1])?;
-    Ok(row)
+    /// Plant outputs → controller → plant inputs at one communication point, the sample into
+    /// `row` (the plant's outputs, then the controller's).
+    #[inline]
+    fn exchange(
+        &mut self,
+        plant: &mut Slave,
+        controller: &mut Slave,
+        row: &mut [f64],
+    ) -> Result<(), CallFailure> {
+        let (p, c) = row.split_at_mut(self.plant_out.len());
+        plant.get_reals(&self.plant_out, p)?;
+        for (v, &i) in self.controller_values.iter_mut().zip(&self.controller_from) {
+            *v = p[i];
+        }
+        controller.set_reals(&self.controller_in, &self.controller_values)?;
+        controller.get_reals(&self.controller_out, c)?;
+        for (v, &i) in self.plant_values.iter_mut().zip(&self.plant_from) {
+            *v = c[i];
+        }
+        plant.set_reals(&self.plant_in, &self.plant_values)
+    }
 }
 
 /// Why the loop stopped early.
@@ -180,18 +191,27 @@ fn run_timed(
     controller_fmu: &Fmu,
     start: Instant,
 ) -> Result<Record, String> {
+    let c = contract();
     let ex = experiment(case, plant_fmu, controller_fmu)?;
-    let wiring = Wiring::new(plant_fmu, controller_fmu)?;
-    let mut units = vec!["s".to_string()];
-    units.extend(plant_fmu.units(&PLANT_OUTPUTS)?);
-    units.extend(controller_fmu.units(&CONTROLLER_OUTPUTS)?);
+    let mut wiring = Wiring::new(c, plant_fmu, controller_fmu)?;
+    let fmu_of = |role| match role {
+        Role::Plant => plant_fmu,
+        Role::Controller => controller_fmu,
+    };
+    let mut units = vec![c.time_unit.clone()];
+    for role in Role::ALL {
+        let names: Vec<&str> = c.outputs(role).iter().map(String::as_str).collect();
+        units.extend(fmu_of(role).units(&names)?);
+    }
     let mut record = Record::new(
         case.name.clone(),
         ex.start_time,
         ex.step_size,
-        ex.steps,
+        c.width(),
         units,
     );
+    record.plan(ex.steps);
+    let mut scratch = vec![0.0; c.width()];
     logging::take_failures();
 
     let mut plant = plant_fmu.instantiate("plant")?;
@@ -211,22 +231,40 @@ fn run_timed(
         // The step the controller's held-force compensation assumes before its first
         // fmi2DoStep (later it uses the last step's size): this master's step, unless the case
         // sets it.
-        if !case.controller.contains_key("T_s") && controller_fmu.variables.contains("T_s") {
-            controller.set("T_s", &serde_json::Value::from(h))?;
+        let t_s = &c.step_size_parameter;
+        if !case.parameters(t_s.role).contains_key(&t_s.name)
+            && fmu_of(t_s.role).variables.contains(&t_s.name)
+        {
+            let slave = match t_s.role {
+                Role::Plant => &mut plant,
+                Role::Controller => &mut controller,
+            };
+            slave.set(&t_s.name, &serde_json::Value::from(h))?;
         }
         plant.enter_initialization_mode()?;
         controller.enter_initialization_mode()?;
-        exchange(&wiring, &mut plant, &mut controller)?;
+        wiring.exchange(&mut plant, &mut controller, &mut scratch)?;
         plant.exit_initialization_mode()?;
         controller.exit_initialization_mode()?;
-        record.sigma_ult = plant.get_real("sigma_ult").ok();
+        record.limits = c
+            .figures
+            .iter()
+            .map(|f| {
+                let (_, var) = f.limit.as_ref()?;
+                match var.role {
+                    Role::Plant => plant.get_real(&var.name),
+                    Role::Controller => controller.get_real(&var.name),
+                }
+                .ok()
+            })
+            .collect();
         record.init_time = loop_start.elapsed().as_secs_f64();
 
         phase = Phase::Stepping;
         loop_start = Instant::now();
         for k in 0..n {
             let t = t0 + k as f64 * h;
-            record.push(exchange(&wiring, &mut plant, &mut controller)?);
+            record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
             let warned_p = plant.do_step(t, h).map_err(|f| Stop::Step(f, "plant"))?;
             let warned_c = controller
                 .do_step(t, h)
@@ -234,7 +272,7 @@ fn run_timed(
             record.warnings += usize::from(warned_p || warned_c);
             done = k + 1;
         }
-        record.push(exchange(&wiring, &mut plant, &mut controller)?);
+        record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
         plant.terminate()?;
         controller.terminate()?;
         Ok(())

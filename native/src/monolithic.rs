@@ -5,8 +5,9 @@
 //! bookkeeping cost nothing.
 
 use crate::case::Case;
-use crate::master::{CONTROLLER_OUTPUTS, Experiment, PLANT_OUTPUTS};
-use crate::record::{COLUMNS, Record, Status};
+use crate::contract::{Role, contract};
+use crate::master::Experiment;
+use crate::record::{Record, Status};
 use compliant_fmu::controller::Controller;
 use compliant_fmu::fmi2::{self, Kind, Model};
 use compliant_fmu::plant::Plant;
@@ -19,12 +20,11 @@ fn vr_of<M: Model>(name: &str) -> Result<fmi2::Variable, String> {
         .ok_or_else(|| format!("{} has no variable '{name}'", M::MODEL_IDENTIFIER))
 }
 
-fn vrs_of<M: Model, const N: usize>(names: &[&str; N]) -> Result<[u32; N], String> {
-    let mut out = [0; N];
-    for (o, n) in out.iter_mut().zip(names) {
-        *o = vr_of::<M>(n)?.vr;
-    }
-    Ok(out)
+fn vrs_of<M: Model, S: AsRef<str>>(names: &[S]) -> Result<Vec<u32>, String> {
+    names
+        .iter()
+        .map(|n| Ok(vr_of::<M>(n.as_ref())?.vr))
+        .collect()
 }
 
 /// Sets `name` = `value` on the model by its type (Enumerations by number only: the item names
@@ -66,13 +66,26 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     let mut controller = Controller::new();
     set_all(&mut plant, &case.plant)?;
     set_all(&mut controller, &case.controller)?;
-    if !case.controller.contains_key("T_s") {
-        set(&mut controller, "T_s", &Value::from(ex.step_size))?;
+    let c = contract();
+    let t_s = &c.step_size_parameter;
+    if !case.parameters(t_s.role).contains_key(&t_s.name) {
+        let step = Value::from(ex.step_size);
+        match t_s.role {
+            Role::Plant => set(&mut plant, &t_s.name, &step)?,
+            Role::Controller => set(&mut controller, &t_s.name, &step)?,
+        }
     }
-    let plant_out = vrs_of::<Plant, 6>(&PLANT_OUTPUTS)?;
-    let controller_out = vrs_of::<Controller, 8>(&CONTROLLER_OUTPUTS)?;
-    let [plant_f] = vrs_of::<Plant, 1>(&["F"])?;
-    let [c_x, c_v] = vrs_of::<Controller, 2>(&["x", "v"])?;
+    let plant_out = vrs_of::<Plant, _>(c.outputs(Role::Plant))?;
+    let controller_out = vrs_of::<Controller, _>(c.outputs(Role::Controller))?;
+    let links = |from, to| {
+        let l = c.links(from, to);
+        let names: Vec<&str> = l.iter().map(|(_, n)| *n).collect();
+        (l.iter().map(|(i, _)| *i).collect::<Vec<_>>(), names)
+    };
+    let (controller_from, names) = links(Role::Plant, Role::Controller);
+    let controller_in = vrs_of::<Controller, _>(&names)?;
+    let (plant_from, names) = links(Role::Controller, Role::Plant);
+    let plant_in = vrs_of::<Plant, _>(&names)?;
 
     let fail = |e: fmi2::ModelError| e.0;
     let (t0, h, n) = (ex.start_time, ex.step_size, ex.steps);
@@ -86,32 +99,38 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     controller
         .enter_initialization(experiment(Controller::DEFAULT_TOLERANCE))
         .map_err(fail)?;
-    let exchange = |plant: &mut Plant, controller: &mut Controller| {
-        let mut row = [0.0; COLUMNS];
-        let (p, c) = row.split_at_mut(PLANT_OUTPUTS.len());
+    let exchange = |plant: &mut Plant, controller: &mut Controller, row: &mut [f64]| {
+        let (p, c) = row.split_at_mut(plant_out.len());
         for (value, &vr) in p.iter_mut().zip(&plant_out) {
             *value = plant.get_real(vr)?;
         }
-        controller.set_real(c_x, p[0])?;
-        controller.set_real(c_v, p[1])?;
+        for (&vr, &i) in controller_in.iter().zip(&controller_from) {
+            controller.set_real(vr, p[i])?;
+        }
         for (value, &vr) in c.iter_mut().zip(&controller_out) {
             *value = controller.get_real(vr)?;
         }
-        plant.set_real(plant_f, c[0])?;
-        Ok::<_, fmi2::ModelError>(row)
+        for (&vr, &i) in plant_in.iter().zip(&plant_from) {
+            plant.set_real(vr, c[i])?;
+        }
+        Ok::<_, fmi2::ModelError>(())
     };
-    exchange(&mut plant, &mut controller).map_err(fail)?;
+    let mut scratch = vec![0.0; c.width()];
+    exchange(&mut plant, &mut controller, &mut scratch).map_err(fail)?;
     plant.exit_initialization().map_err(fail)?;
     controller.exit_initialization().map_err(fail)?;
 
-    let mut record = Record::new(case.name.clone(), t0, h, n, Vec::new());
+    let mut record = Record::new(case.name.clone(), t0, h, c.width(), Vec::new());
+    record.plan(n);
     record.init_time = start.elapsed().as_secs_f64();
     let mut warnings = Vec::new();
     let step_failed = |e: fmi2::StepError| format!("{e:?}");
     let loop_start = Instant::now();
     for k in 0..n {
         let t = t0 + k as f64 * h;
-        record.push(exchange(&mut plant, &mut controller).map_err(fail)?);
+        record
+            .push_with(|row| exchange(&mut plant, &mut controller, row))
+            .map_err(fail)?;
         warnings.clear();
         plant.do_step(t, h, &mut warnings).map_err(step_failed)?;
         controller
@@ -119,7 +138,9 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
             .map_err(step_failed)?;
         record.warnings += usize::from(!warnings.is_empty());
     }
-    record.push(exchange(&mut plant, &mut controller).map_err(fail)?);
+    record
+        .push_with(|row| exchange(&mut plant, &mut controller, row))
+        .map_err(fail)?;
     record.loop_time = loop_start.elapsed().as_secs_f64();
     record.steps = n;
     record.t_end = t0 + n as f64 * h;

@@ -1,12 +1,9 @@
 //! The signals of one closed-loop run, sampled at the communication points t_0 .. t_n (SI
-//! units), with the CSV the Python master writes (same columns and header) and its summary
-//! figures.
+//! units), with the CSV the Python master writes (same columns and header) and the summary
+//! figures of the master contract.
 
-use crate::master::{CONTROLLER_OUTPUTS, PLANT_OUTPUTS};
+use crate::contract::{Contract, contract};
 use std::io::Write;
-
-/// Recorded signals per sample (time is not stored: t_k = t0 + k h).
-pub const COLUMNS: usize = PLANT_OUTPUTS.len() + CONTROLLER_OUTPUTS.len();
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -43,13 +40,15 @@ pub struct Record {
     pub message: String,
     /// Steps that returned fmi2Warning.
     pub warnings: usize,
-    /// Samples: the plant's outputs, then the controller's ([`PLANT_OUTPUTS`],
-    /// [`CONTROLLER_OUTPUTS`]).
-    pub rows: Vec<[f64; COLUMNS]>,
+    /// Samples one after the other, each the plant's outputs, then the controller's, as the
+    /// contract lists them ([`Contract::width`] values).
+    samples: Vec<f64>,
+    width: usize,
     /// Unit of time and of each signal, for the CSV header.
     pub units: Vec<String>,
-    /// The plant's sigma_ult [Pa], when it has one.
-    pub sigma_ult: Option<f64>,
+    /// The figures' limits read after initialization (one per figure; `None`: no limit, or
+    /// the FMU has none).
+    pub limits: Vec<Option<f64>>,
     /// Whole run: unpacking (when done here), instantiation, initialization, loop, freeing [s].
     pub wall_time: f64,
     /// Instantiation to the end of initialization [s].
@@ -90,56 +89,13 @@ pub fn format_g(x: f64, precision: usize) -> String {
     }
 }
 
-/// Python-style `:.{precision}f` (NaN as `nan`).
-fn format_f(x: f64, precision: usize) -> String {
-    if x.is_nan() {
-        "nan".into()
-    } else {
-        format!("{x:.precision$}")
-    }
-}
-
-fn max_abs(values: impl Iterator<Item = f64>) -> f64 {
-    values.fold(f64::NEG_INFINITY, |m, v| m.max(v.abs()))
-}
-
-/// Column index of a signal in a row.
-fn plant_col(name: &str) -> usize {
-    PLANT_OUTPUTS
-        .iter()
-        .position(|n| *n == name)
-        .expect("plant output")
-}
-fn controller_col(name: &str) -> usize {
-    PLANT_OUTPUTS.len()
-        + CONTROLLER_OUTPUTS
-            .iter()
-            .position(|n| *n == name)
-            .expect("controller output")
-}
-
-/// Summary figures of a run.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Figures {
-    /// max |x| [m].
-    pub peak_x: f64,
-    /// max |u_beam| [1].
-    pub peak_u_beam: f64,
-    /// max |e_theta| [rad] over the samples whose crank reference is ≥ 15° from both dead
-    /// centres (NaN if there is none).
-    pub max_e_theta: f64,
-    /// max |sigma| [Pa].
-    pub peak_sigma: f64,
-    /// max |F| [N].
-    pub peak_f: f64,
-}
-
 impl Record {
+    /// An empty record of samples of `width` values; [`Record::plan`] reserves them.
     pub fn new(
         name: String,
         start_time: f64,
         step_size: f64,
-        steps_planned: usize,
+        width: usize,
         units: Vec<String>,
     ) -> Self {
         Record {
@@ -147,23 +103,70 @@ impl Record {
             start_time,
             step_size,
             steps: 0,
-            steps_planned,
+            steps_planned: 0,
             status: Status::Ok,
             t_end: start_time,
             message: String::new(),
             warnings: 0,
-            rows: Vec::with_capacity(steps_planned + 1),
+            samples: Vec::new(),
+            width,
             units,
-            sigma_ult: None,
+            limits: Vec::new(),
             wall_time: 0.0,
             init_time: 0.0,
             loop_time: 0.0,
         }
     }
 
+    /// Plans `steps` steps: reserves their n + 1 samples, so recording allocates nothing.
+    pub fn plan(&mut self, steps: usize) {
+        self.steps_planned = steps;
+        self.samples.reserve_exact((steps + 1) * self.width);
+    }
+
+    /// Appends one sample that `fill` writes; when `fill` fails the sample is dropped.
     #[inline]
-    pub fn push(&mut self, row: [f64; COLUMNS]) {
-        self.rows.push(row);
+    pub fn push_with<E>(
+        &mut self,
+        fill: impl FnOnce(&mut [f64]) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let start = self.samples.len();
+        self.samples.resize(start + self.width, 0.0);
+        let filled = fill(&mut self.samples[start..]);
+        if filled.is_err() {
+            self.samples.truncate(start);
+        }
+        filled
+    }
+
+    /// Appends one sample.
+    pub fn push(&mut self, sample: &[f64]) {
+        assert_eq!(
+            sample.len(),
+            self.width,
+            "a sample of {} values",
+            self.width
+        );
+        self.samples.extend_from_slice(sample);
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len() / self.width.max(1)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The samples, one slice of [`Contract::width`] values each.
+    pub fn rows(&self) -> std::slice::ChunksExact<'_, f64> {
+        self.samples.chunks_exact(self.width.max(1))
+    }
+
+    /// All samples, one after the other.
+    pub fn samples(&self) -> &[f64] {
+        &self.samples
     }
 
     pub fn ok(&self) -> bool {
@@ -175,35 +178,27 @@ impl Record {
         self.start_time + k as f64 * self.step_size
     }
 
-    /// Column names as the Python master writes them: `time`, `plant.<name>`,
-    /// `controller.<name>`.
-    pub fn column_names() -> Vec<String> {
-        let mut names = vec!["time".to_string()];
-        names.extend(PLANT_OUTPUTS.iter().map(|n| format!("plant.{n}")));
-        names.extend(CONTROLLER_OUTPUTS.iter().map(|n| format!("controller.{n}")));
-        names
-    }
-
-    /// All samples of one signal by its column name (`plant.x`, `controller.F`).
+    /// All samples of one signal by its column name (`time`, `plant.x`, `controller.F`).
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        if name == "time" {
-            return Some((0..self.rows.len()).map(|k| self.time(k)).collect());
+        let i = contract().column_names().iter().position(|n| n == name)?;
+        if i == 0 {
+            return Some((0..self.len()).map(|k| self.time(k)).collect());
         }
-        let i = Self::column_names().iter().position(|n| n == name)? - 1;
-        Some(self.rows.iter().map(|r| r[i]).collect())
+        Some(self.rows().map(|r| r[i - 1]).collect())
     }
 
     /// Writes the CSV: header `time [s],plant.x [m],...`, one row per sample, every value in
     /// the shortest text that reads back to the same number.
     pub fn write_csv(&self, out: impl Write) -> std::io::Result<()> {
         let mut w = std::io::BufWriter::new(out);
-        let header: Vec<String> = Self::column_names()
+        let header: Vec<String> = contract()
+            .column_names()
             .iter()
             .zip(&self.units)
             .map(|(n, u)| format!("{n} [{u}]"))
             .collect();
         writeln!(w, "{}", header.join(","))?;
-        for (k, row) in self.rows.iter().enumerate() {
+        for (k, row) in self.rows().enumerate() {
             write!(w, "{:e}", self.time(k))?;
             for v in row {
                 write!(w, ",{v:e}")?;
@@ -213,24 +208,10 @@ impl Record {
         w.flush()
     }
 
-    pub fn figures(&self) -> Figures {
-        let col = |i: usize| self.rows.iter().map(move |r| r[i]);
-        let (theta_ref, e_theta) = (controller_col("theta_ref"), controller_col("e_theta"));
-        let margin = 15f64.to_radians();
-        let mut max_e = f64::NEG_INFINITY;
-        for r in &self.rows {
-            let th = r[theta_ref];
-            if th.min(std::f64::consts::PI - th) >= margin {
-                max_e = max_e.max(r[e_theta].abs());
-            }
-        }
-        Figures {
-            peak_x: max_abs(col(plant_col("x"))),
-            peak_u_beam: max_abs(col(plant_col("u_beam"))),
-            max_e_theta: if max_e.is_finite() { max_e } else { f64::NAN },
-            peak_sigma: max_abs(col(plant_col("sigma"))),
-            peak_f: max_abs(col(controller_col("F"))),
-        }
+    /// The contract's figures [SI], in its order: max |signal| over the samples (those away
+    /// from the dead centres where the figure says so; NaN if there are none).
+    pub fn figures(&self) -> Vec<f64> {
+        figures_of(contract(), self.rows())
     }
 
     /// The Python master's summary: the run line, then the figures of merit.
@@ -250,23 +231,54 @@ impl Record {
         if !self.message.is_empty() {
             s += &format!("; {}", self.message);
         }
-        if !self.rows.is_empty() {
-            let f = self.figures();
-            let ult = self.sigma_ult.map_or(String::new(), |u| {
-                format!(" (sigma_ult = {:.1} MPa)", u / 1e6)
-            });
-            s += &format!(
-                "\n  peak |x| = {} um, peak u_beam = {}, max |e_theta| (>= 15 deg from dead centres) = {} deg, \
-                 max sigma = {} MPa{ult}, max |F| = {} uN",
-                format_f(f.peak_x * 1e6, 4),
-                format_f(f.peak_u_beam, 4),
-                format_f(f.max_e_theta.to_degrees(), 5),
-                format_f(f.peak_sigma / 1e6, 1),
-                format_f(f.peak_f * 1e6, 2),
-            );
+        if !self.is_empty() {
+            let parts: Vec<String> = contract()
+                .figures
+                .iter()
+                .zip(self.figures())
+                .enumerate()
+                .map(|(i, (f, value))| {
+                    let mut part = format!("{} = {}", f.label, f.text(value));
+                    if let (Some((label, _)), Some(Some(limit))) = (&f.limit, self.limits.get(i)) {
+                        part += &format!(" ({label} = {})", f.text(*limit));
+                    }
+                    part
+                })
+                .collect();
+            s += &format!("\n  {}", parts.join(", "));
         }
         s
     }
+}
+
+/// The figures of `contract` over `rows` (each a sample as [`Record::rows`] gives them).
+pub fn figures_of<'a>(
+    contract: &Contract,
+    rows: impl Iterator<Item = &'a [f64]> + Clone,
+) -> Vec<f64> {
+    let dead = contract
+        .column(&contract.dead_centre_signal)
+        .expect("a recorded signal (checked when read)");
+    let margin = contract.dead_centre_margin_deg.to_radians();
+    contract
+        .figures
+        .iter()
+        .map(|f| {
+            let i = contract.column(&f.signal).expect("a recorded signal");
+            let max = rows
+                .clone()
+                .filter(|r| {
+                    !f.away_from_dead_centres
+                        || r[dead].min(std::f64::consts::PI - r[dead]) >= margin
+                })
+                .fold(f64::NEG_INFINITY, |m, r| m.max(r[i].abs()));
+            if max == f64::NEG_INFINITY {
+                f64::NAN
+            } else {
+                max
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -288,11 +300,13 @@ mod tests {
 
     #[test]
     fn csv_header_names_every_signal_with_its_unit() {
+        let width = contract().width();
         let mut units = vec!["s".to_string()];
-        units.extend((0..COLUMNS).map(|i| format!("u{i}")));
-        let mut r = Record::new("t".into(), 0.0, 1e-3, 1, units);
-        r.push([1.0; COLUMNS]);
-        r.push([2.5e-300; COLUMNS]);
+        units.extend((0..width).map(|i| format!("u{i}")));
+        let mut r = Record::new("t".into(), 0.0, 1e-3, width, units);
+        r.plan(1);
+        r.push(&vec![1.0; width]);
+        r.push(&vec![2.5e-300; width]);
         let mut out = Vec::new();
         r.write_csv(&mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
