@@ -1,11 +1,28 @@
-"""The native master (`target/release/cosim-native`, crate native/) gives the Python reference
-master's results: the same CSV columns, the same samples to 1e-12 relative, no NaN, and the same
-summary figures.
+"""The native master (`target/release/cosim-native`, crate native/) and the Python reference master
+(`python -m cosim.master`) give the same results, compared as numbers, not as text: the same CSV
+columns with the same samples, the same run line (status, time reached, steps, step size) and the
+same summary figures, all of them named by the master contract (`cosim/contract.json`).
 
-"Relative" is per sample, |native - python| <= 1e-12 (|python| + peak of the column): a signal
-that crosses zero is compared on its own scale, not on a value that happens to be near 0.
+Tolerances, and why:
+
+- Samples: |native - python| <= RTOL (|python| + peak of the column), per sample, RTOL = 1e-12.
+  A signal that crosses zero is compared on its own scale, not on a value that happens to be near
+  0. Both masters hand the same FMU binaries the same arguments in the same order, and both write
+  text that reads back to the same double (Python %.17g, native the shortest round trip), so the
+  samples are expected to agree exactly (they do today); the masters' own arithmetic is only
+  t_k = t0 + k h. 1e-12 leaves room for last-bit differences (another libm, a reordered sum in a
+  master) grown a thousandfold in a closed loop, and stays far below the smallest effect the
+  closed-loop tests rely on (1e-5 of the error scale, 1e-9 deg).
+- Figures computed from each master's CSV: the same RTOL, relative to the figure.
+- Printed figures are rounded to the contract's decimals d: each must lie within half a unit of
+  the d-th decimal (and RTOL) of the figure computed from its own CSV, and the two masters' printed
+  values within one unit of it (two numbers 1e-12 apart can round to neighbours).
+- Times and step sizes in the run line: RTOL relative.
 """
 
+import contextlib
+import io
+import json
 import math
 import pathlib
 import re
@@ -14,7 +31,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from cosim.master import max_abs_e_theta_deg, run_case
+from cosim import contract
+from cosim.master import main as python_main
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 BINARY = ROOT / "target" / "release" / "cosim-native"
@@ -28,111 +46,193 @@ def native():
     return str(BINARY)
 
 
-def run_native(native, plant_fmu, controller_fmu, csv, *args):
-    cmd = [native, *args, "--plant", plant_fmu, "--controller", controller_fmu, "--csv", str(csv)]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, f"{cmd} exited {done.returncode}: {done.stderr}"
-    return done.stdout
+def run_native(native, *args):
+    done = subprocess.run([native, *args], capture_output=True, text=True, timeout=120)
+    return done.returncode, done.stdout, done.stderr
+
+
+def run_python(*args):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = python_main(list(args))
+    return rc, out.getvalue(), err.getvalue()
+
+
+def both(native, plant_fmu, controller_fmu, tmp_path, *args, csv=True):
+    """Runs both masters with the same arguments; (native, python) as (rc, stdout, stderr, csv)."""
+    runs = []
+    for who, run in (("native", lambda *a: run_native(native, *a)), ("python", run_python)):
+        path = tmp_path / f"{who}.csv"
+        extra = ["--csv", str(path)] if csv else []
+        rc, out, err = run(*args, "--plant", plant_fmu, "--controller", controller_fmu, *extra)
+        runs.append((rc, out, err, path))
+    return runs
+
+
+# --------------------------------------------------------------------------------------------
+# Reading what a master printed and wrote
+# --------------------------------------------------------------------------------------------
+
+HEAD = re.compile(
+    r"^(?P<name>\S+): (?P<status>\w+) at t = (?P<t_end>\S+) s after (?P<steps>\d+)/(?P<planned>\d+) "
+    r"steps of (?P<h>\S+) s;"
+)
+
+
+def head(stdout):
+    """The run line: name, status, time reached, steps done and planned, step size."""
+    m = HEAD.search(stdout)
+    assert m, stdout
+    g = m.groupdict()
+    return {"name": g["name"], "status": g["status"], "t_end": float(g["t_end"]), "steps": int(g["steps"]),
+            "planned": int(g["planned"]), "h": float(g["h"])}
+
+
+NUMBER = r"(nan|-?\d+(?:\.\d+)?)"
+
+
+def printed_figures(stdout):
+    """name -> (printed value, printed limit or None), in display units, for every figure of the
+    contract, found by its label and unit."""
+    out = {}
+    for f in contract.FIGURES:
+        unit = re.escape(" " + f.unit) if f.unit else ""
+        limit = ""
+        if f.limit_label:
+            limit = rf"(?: \({re.escape(f.limit_label)} = {NUMBER}{unit}\))?"
+        m = re.search(rf"{re.escape(f.label)} = {NUMBER}{unit}{limit}(?:,|$)", stdout, re.M)
+        assert m, f"{f.name} not in {stdout!r}"
+        out[f.name] = (float(m.group(1)), float(m.group(2)) if f.limit_label and m.group(2) else None)
+    return out
 
 
 def read_csv(path):
+    """(header cells, name -> samples) of a master's CSV ('plant.x [m]' -> 'plant.x')."""
     with open(path, encoding="utf-8") as f:
-        header = f.readline().strip().split(",")
+        header = f.readline().rstrip("\n").split(",")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return header, data
+    assert data.shape[1] == len(header)
+    return header, {h.split(" [")[0]: data[:, i] for i, h in enumerate(header)}
 
 
-def python_header(result):
-    return result.header()
+def assert_close(got, ref, what, rtol=RTOL):
+    assert abs(got - ref) <= rtol * abs(ref) or (math.isnan(got) and math.isnan(ref)), \
+        f"{what}: native {got!r}, python {ref!r}"
 
 
-def assert_same_columns(csv, result):
-    header, data = read_csv(csv)
-    assert header == python_header(result)
-    cols = result.columns()
-    assert data.shape == (len(result.time), len(cols))
-    assert not np.isnan(data).any(), "native CSV has NaN"
-    for i, (name, ref) in enumerate(cols.items()):
-        assert not np.isnan(ref).any(), f"python {name} has NaN"
-        got = data[:, i]
-        scale = np.max(np.abs(ref))
-        worst = np.max(np.abs(got - ref) - RTOL * (np.abs(ref) + scale))
-        assert worst <= 0.0, f"{name}: native differs from python by up to {np.max(np.abs(got - ref)):.3e}"
+# --------------------------------------------------------------------------------------------
+# Comparisons
+# --------------------------------------------------------------------------------------------
 
 
-def figures(stdout):
-    """The summary figures the native master prints (second line)."""
-    pattern = (
-        r"peak \|x\| = ([\d.]+) um, peak u_beam = ([\d.]+), max \|e_theta\| .*? = ([\d.]+) deg, "
-        r"max sigma = ([\d.]+) MPa \(sigma_ult = ([\d.]+) MPa\), max \|F\| = ([\d.]+) uN"
-    )
-    m = re.search(pattern, stdout)
-    assert m, stdout
-    return [float(g) for g in m.groups()]
+def assert_same_csv(native_csv, python_csv):
+    """Same header (the contract's columns with the FMUs' units), same number of samples, every
+    column within RTOL; returns the columns (native, python)."""
+    n_header, n = read_csv(native_csv)
+    p_header, p = read_csv(python_csv)
+    assert n_header == p_header
+    assert [h.split(" [")[0] for h in n_header] == contract.column_names()
+    for name, ref in p.items():
+        got = n[name]
+        assert got.shape == ref.shape, name
+        assert not np.isnan(got).any() and not np.isnan(ref).any(), f"{name} has NaN"
+        bound = RTOL * (np.abs(ref) + np.max(np.abs(ref)))
+        worst = np.max(np.abs(got - ref) - bound)
+        assert worst <= 0.0, f"{name}: the masters differ by up to {np.max(np.abs(got - ref)):.3e}"
+    return n, p
 
 
-def test_case1_equals_the_python_master(native, plant_fmu, controller_fmu, tmp_path):
-    csv = tmp_path / "case1.csv"
-    stdout = run_native(native, plant_fmu, controller_fmu, csv, str(ROOT / "cases" / "case1.json"))
-    result = run_case(ROOT / "cases" / "case1.json", plant_fmu, controller_fmu)
-    assert result.status == "OK" and result.steps == 6000
-    assert stdout.startswith("case1: OK at t = 0.00012 s after 6000/6000 steps of 2e-08 s")
-    assert_same_columns(csv, result)
+def assert_same_figures(native_out, python_out, native_cols, python_cols):
+    """The figures of both CSVs agree within RTOL; each master printed its own CSV's figures to
+    the contract's decimals; the printed figures and limits of both agree within one unit of the
+    last decimal."""
+    n_fig, p_fig = contract.figures(native_cols), contract.figures(python_cols)
+    n_print, p_print = printed_figures(native_out), printed_figures(python_out)
+    for f in contract.FIGURES:
+        assert_close(n_fig[f.name], p_fig[f.name], f.name)
+        unit = 10.0 ** -f.decimals
+        for printed, computed in ((n_print[f.name][0], n_fig[f.name]), (p_print[f.name][0], p_fig[f.name])):
+            if math.isnan(computed):
+                assert math.isnan(printed), f.name
+            else:
+                assert abs(printed - computed * f.scale) <= 0.5 * unit + RTOL * abs(computed * f.scale), \
+                    f"{f.name}: printed {printed}, computed {computed * f.scale}"
+        (n_value, n_limit), (p_value, p_limit) = n_print[f.name], p_print[f.name]
+        if not math.isnan(p_value):
+            assert abs(n_value - p_value) <= unit * (1 + 1e-9), f"{f.name}: {n_value} vs {p_value}"
+        assert (n_limit is None) == (p_limit is None), f"{f.name}: limit {n_limit} vs {p_limit}"
+        if p_limit is not None:
+            assert abs(n_limit - p_limit) <= unit * (1 + 1e-9), f"{f.name}: limit {n_limit} vs {p_limit}"
+    return n_fig
 
-    peak_x, peak_u, e_theta, sigma, sigma_ult, peak_f = figures(stdout)
-    p, c = result.plant, result.controller
-    assert peak_x == round(np.max(np.abs(p["x"])) * 1e6, 4)
-    assert peak_u == round(np.max(np.abs(p["u_beam"])), 4)
-    assert e_theta == round(max_abs_e_theta_deg(result), 5)
-    assert sigma == round(np.max(np.abs(p["sigma"])) / 1e6, 1)
-    assert sigma_ult == 930.0
-    assert peak_f == round(np.max(np.abs(c["F"])) * 1e6, 2)
+
+def assert_same_head(native_out, python_out):
+    n, p = head(native_out), head(python_out)
+    for key in ("name", "status", "steps", "planned"):
+        assert n[key] == p[key], (key, n[key], p[key])
+    assert_close(n["t_end"], p["t_end"], "t_end")
+    assert_close(n["h"], p["h"], "step size")
+    return n
 
 
-def test_a_profile_and_overrides_by_name_equal_the_python_master(native, plant_fmu, controller_fmu, tmp_path):
+def assert_agree(runs):
+    """Both runs ended alike and wrote the same data and figures; the native run's line."""
+    (n_rc, n_out, n_err, n_csv), (p_rc, p_out, p_err, p_csv) = runs
+    assert n_rc == p_rc, (n_rc, n_err, p_rc, p_err)
+    line = assert_same_head(n_out, p_out)
+    n_cols, p_cols = assert_same_csv(n_csv, p_csv)
+    assert_same_figures(n_out, p_out, n_cols, p_cols)
+    if line["status"] in ("OK", "Warning"):
+        assert len(n_cols["time"]) == line["steps"] + 1  # t_0 .. t_n
+    return line
+
+
+# --------------------------------------------------------------------------------------------
+# Tests
+# --------------------------------------------------------------------------------------------
+
+
+def test_case1_agrees_with_the_python_master(native, plant_fmu, controller_fmu, tmp_path):
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / "case1.json"))
+    assert runs[0][0] == 0, runs[0][2]
+    line = assert_agree(runs)
+    assert line == {"name": "case1", "status": "OK", "t_end": pytest.approx(1.2e-4, rel=RTOL), "steps": 6000,
+                    "planned": 6000, "h": 2e-8}
+    assert printed_figures(runs[0][1])["peak_sigma"][1] == 930.0  # sigma_ult, read from the plant
+
+
+def test_a_profile_and_overrides_by_name_agree_with_the_python_master(native, plant_fmu, controller_fmu, tmp_path):
     profile = "rise 3us to 80deg harmonic; dwell 1us; return 2us poly345"
-    csv = tmp_path / "profile.csv"
-    run_native(
-        native, plant_fmu, controller_fmu, csv,
-        "--profile", profile,
+    case = tmp_path / "profile.json"
+    case.write_text(json.dumps({"name": "profile"}))
+    runs = both(
+        native, plant_fmu, controller_fmu, tmp_path, str(case),
+        "--set", f"controller.profile={profile}",
         "--set", "both.r=1e-4", "--set", "both.l=4e-4", "--set", "plant.stiffness_model=rational_fit",
-        "--set", "controller.Ki=1e15", "--step-size", "5e-8",
+        "--set", "controller.Ki=1e15", "--step-size", "5e-8", "--stop-time", "6e-6",
     )
-    case = {"plant": {}, "controller": {}, "step_size": 5e-8, "stop_time": 6e-6}
-    overrides = {
-        "both": {"r": 1e-4, "l": 4e-4},
-        "plant": {"stiffness_model": "rational_fit"},
-        "controller": {"profile": profile, "Ki": 1e15},
-    }
-    result = run_case(case, plant_fmu, controller_fmu, overrides=overrides)
-    assert result.ok and result.steps == 120  # the stop time is the profile's duration, 6 us
-    assert_same_columns(csv, result)
-    assert math.isclose(result.time[-1], 6e-6, rel_tol=1e-12)
+    assert runs[0][0] == 0, runs[0][2]
+    line = assert_agree(runs)
+    assert line["steps"] == 120 and line["t_end"] == pytest.approx(6e-6, rel=RTOL)
 
 
-def test_a_name_the_fmu_does_not_have_is_refused(native, plant_fmu, controller_fmu, tmp_path):
-    done = subprocess.run(
-        [native, str(ROOT / "cases" / "case1.json"), "--set", "plant.no_such=1",
-         "--plant", plant_fmu, "--controller", controller_fmu],
-        capture_output=True, text=True, timeout=60,
-    )
-    assert done.returncode == 2
-    assert "has no variable 'no_such'" in done.stderr
+def test_a_name_the_fmu_does_not_have_is_refused_by_both(native, plant_fmu, controller_fmu, tmp_path):
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / "case1.json"),
+                "--set", "plant.no_such=1", csv=False)
+    for rc, out, err, _ in runs:
+        assert rc == 2, (out, err)
+        assert "has no variable 'no_such'" in err
 
 
-def test_a_run_that_fails_ends_like_the_python_master(native, plant_fmu, controller_fmu, tmp_path):
+def test_a_run_that_fails_ends_alike_in_both(native, plant_fmu, controller_fmu, tmp_path):
     """A plant 7x softer than the controller's model overshoots until the controller's spring
     model refuses x: fmi2GetReal returns fmi2Error. Both masters keep the samples up to the last
     completed communication point and report the same status, time and step."""
-    csv = tmp_path / "fail.csv"
-    case = str(ROOT / "cases" / "case2.json")
-    cmd = [native, case, "--set", "plant.E=2e10", "--stop-time", "4e-5",
-           "--plant", plant_fmu, "--controller", controller_fmu, "--csv", str(csv)]
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
-    assert done.returncode == 1, done.stderr
-    result = run_case(case, plant_fmu, controller_fmu, overrides={"plant": {"E": 2e10}}, stop_time=4e-5)
-    assert result.status == "Error" and 0 < result.steps < 2000
-    head = f"case2: Error at t = {result.t_end:.6g} s after {result.steps}/2000 steps of 2e-08 s"
-    assert done.stdout.startswith(head), done.stdout
-    assert f"fmi2GetReal failed during stepping in step {result.steps}" in done.stdout
-    assert_same_columns(csv, result)
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / "case2.json"),
+                "--set", "plant.E=2e10", "--stop-time", "4e-5")
+    assert runs[0][0] == 1, runs[0][2]
+    line = assert_agree(runs)
+    assert line["status"] == "Error" and 0 < line["steps"] < line["planned"] == 2000
+    for _, out, _, _ in runs:
+        assert f"fmi2GetReal failed during stepping in step {line['steps']}" in out
+

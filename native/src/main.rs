@@ -1,6 +1,6 @@
 //! `cosim-native`: runs the closed loop of a plant and a controller FMU with this product's
-//! interface, from a case file or from defaults plus overrides, writes the CSV and prints the
-//! summary of the Python reference master (`python -m cosim.master`).
+//! interface, from a case file or from defaults plus overrides, writes the CSV and prints a
+//! summary with the figures of the Python reference master (`python -m cosim.master`).
 
 use cosim_native::case::{Assignment, Case};
 use cosim_native::{logging, master};

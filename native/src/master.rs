@@ -313,10 +313,7 @@ fn run_timed(
                 }
             );
             if let Phase::Stepping = phase {
-                message += &format!(
-                    " in step {done} (from t_k = {} s)",
-                    crate::record::format_g(t_k, 6)
-                );
+                message += &format!(" in step {done} (from t_k = {t_k:e} s)");
             }
             message += &format!(" with {}", f.status);
             let lines = logging::take_failures();

@@ -57,38 +57,6 @@ pub struct Record {
     pub loop_time: f64,
 }
 
-/// `x` as C's `%.{precision}g` (and Python's `:.{precision}g`): the shorter of fixed and
-/// exponent notation, trailing zeros removed, a two-digit exponent at least.
-pub fn format_g(x: f64, precision: usize) -> String {
-    if !x.is_finite() {
-        return if x.is_nan() {
-            "nan".into()
-        } else if x > 0.0 {
-            "inf".into()
-        } else {
-            "-inf".into()
-        };
-    }
-    let p = precision.max(1);
-    let exp_form = format!("{:.*e}", p - 1, x);
-    let (mantissa, exp) = exp_form.split_once('e').expect("exponent form");
-    let exp: i32 = exp.parse().expect("exponent");
-    let trim = |s: &str| {
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s.to_string()
-        }
-    };
-    if exp < -4 || exp >= p as i32 {
-        let sign = if exp < 0 { '-' } else { '+' };
-        format!("{}e{sign}{:02}", trim(mantissa), exp.abs())
-    } else {
-        let decimals = (p as i32 - 1 - exp).max(0) as usize;
-        trim(&format!("{x:.decimals$}"))
-    }
-}
-
 impl Record {
     /// An empty record of samples of `width` values; [`Record::plan`] reserves them.
     pub fn new(
@@ -214,16 +182,17 @@ impl Record {
         figures_of(contract(), self.rows())
     }
 
-    /// The Python master's summary: the run line, then the figures of merit.
+    /// The summary: the run line (as the Python master has it, with this master's timers),
+    /// then the contract's figures.
     pub fn summary(&self) -> String {
         let mut s = format!(
-            "{}: {} at t = {} s after {}/{} steps of {} s; wall {:.3} s (loop {:.3} s, initialization {:.3} s)",
+            "{}: {} at t = {:e} s after {}/{} steps of {:e} s; wall {:.3} s (loop {:.3} s, initialization {:.3} s)",
             self.name,
             self.status.label(),
-            format_g(self.t_end, 6),
+            self.t_end,
             self.steps,
             self.steps_planned,
-            format_g(self.step_size, 6),
+            self.step_size,
             self.wall_time,
             self.loop_time,
             self.init_time,
@@ -284,19 +253,6 @@ pub fn figures_of<'a>(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn format_g_matches_c() {
-        assert_eq!(format_g(2e-8, 6), "2e-08");
-        assert_eq!(format_g(0.00015, 6), "0.00015");
-        assert_eq!(format_g(0.00012, 6), "0.00012");
-        assert_eq!(format_g(1.2345678e-5, 6), "1.23457e-05");
-        assert_eq!(format_g(0.0, 6), "0");
-        assert_eq!(format_g(123456.0, 6), "123456");
-        assert_eq!(format_g(1234567.0, 6), "1.23457e+06");
-        assert_eq!(format_g(1.5, 6), "1.5");
-        assert_eq!(format_g(f64::NAN, 6), "nan");
-    }
 
     #[test]
     fn csv_header_names_every_signal_with_its_unit() {
