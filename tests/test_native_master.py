@@ -236,3 +236,24 @@ def test_a_run_that_fails_ends_alike_in_both(native, plant_fmu, controller_fmu, 
     for _, out, _, _ in runs:
         assert f"fmi2GetReal failed during stepping in step {line['steps']}" in out
 
+
+def test_the_stop_time_comes_from_the_controllers_profile_duration(native, plant_fmu, controller_fmu, controller_md,
+                                                                    tmp_path):
+    """Without a stop time both masters run to start_time + the controller's profile_duration
+    (read after fmi2EnterInitializationMode); a controller FMU without that variable is refused
+    by both with one line naming it."""
+    case = tmp_path / "nostop.json"
+    case.write_text(json.dumps({"name": "nostop", "controller": {"profile": "rise 2us to 60deg; dwell 1us"},
+                                "step_size": 5e-8}))
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(case))
+    has_duration = any(v.name == "profile_duration" for v in controller_md.modelVariables)
+    if has_duration:
+        assert runs[0][0] == 0, runs[0][2]
+        line = assert_agree(runs)
+        assert line["planned"] == 60 and line["t_end"] == pytest.approx(3e-6, rel=RTOL)
+    else:
+        for rc, out, err, _ in runs:
+            assert rc == 2 and out == "", (rc, out, err)
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and "profile_duration" in lines[0] and "no stop time" in lines[0], err
+

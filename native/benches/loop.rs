@@ -15,13 +15,13 @@
 //! Usage: `cargo bench -p cosim-native --bench loop -- [--quick] [--only LIST] [--out DIR]`
 //! with LIST a comma list of init, dostep, loop, scipy, fmpy, walltime.
 
-use compliant_fmu::fmi2::Model;
-use compliant_fmu::plant::Plant;
+mod floor;
+
 use cosim_native::case::Case;
 use cosim_native::master::{self, Experiment};
-use cosim_native::monolithic;
 use cosim_native::record::Record;
 use cosim_native::slave::Fmu;
+use floor::models::{self, Model, Plant, plant_vr};
 use serde_json::Value;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -110,7 +110,9 @@ impl Bench {
     }
 
     fn experiment(&self, case: &Case) -> Experiment {
-        master::experiment(case, &self.plant, &self.controller).expect("case2 resolves")
+        let plan = master::plan(case, &self.plant, &self.controller).expect("case2 resolves");
+        plan.experiment(plan.stop_time.expect("case2 sets its stop time"))
+            .expect("case2 is a whole number of steps")
     }
 
     // ---------------------------------------------------------------------------------------
@@ -284,16 +286,15 @@ impl Bench {
         runs: usize,
         n: usize,
     ) -> (f64, f64) {
-        use compliant_fmu::plant::interface::vr;
         let mut p = Plant::new();
         for (name, value) in &case.plant {
-            let var = compliant_fmu::fmi2::variables::named(Plant::VARIABLES, name)
-                .expect("a plant variable");
+            let var = models::named(Plant::VARIABLES, name).expect("a plant variable");
             p.set_real(var.vr, value.as_f64().expect("a Real"))
                 .expect("set");
         }
-        p.set_integer(vr::stiffness_model, model).expect("model");
-        p.enter_initialization(compliant_fmu::fmi2::Experiment {
+        p.set_integer(plant_vr::stiffness_model, model)
+            .expect("model");
+        p.enter_initialization(models::Experiment {
             tolerance: Plant::DEFAULT_TOLERANCE,
             start_time: 0.0,
         })
@@ -306,7 +307,7 @@ impl Bench {
         for _ in 0..runs {
             let t0 = Instant::now();
             for _ in 0..n {
-                p.set_real(vr::F, f[k]).expect("F");
+                p.set_real(plant_vr::F, f[k]).expect("F");
                 warnings.clear();
                 p.do_step(k as f64 * h, h, &mut warnings).expect("step");
                 k += 1;
@@ -333,7 +334,7 @@ impl Bench {
         for _ in 0..runs {
             let r = master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
             assert!(r.ok(), "{}", r.summary());
-            let m = monolithic::run(&self.case2, &ex).expect("floor");
+            let m = floor::run(&self.case2, &ex).expect("floor");
             same &= r.samples().len() == m.samples().len()
                 && r.samples()
                     .iter()
@@ -654,7 +655,7 @@ impl Bench {
         } else if what == "profile-floor" {
             let ex = self.experiment(&self.case2);
             for _ in 0..3 {
-                black_box(monolithic::run(&self.case2, &ex).expect("floor").len());
+                black_box(floor::run(&self.case2, &ex).expect("floor").len());
             }
         } else {
             for _ in 0..3 {

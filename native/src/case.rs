@@ -63,9 +63,9 @@ pub struct Case {
     pub controller: Map<String, Value>,
     /// Communication step [s]; `None`: the controller's DefaultExperiment.
     pub step_size: Option<f64>,
-    /// Start time [s] (default 0).
+    /// Start time [s] (default: the contract's, 0).
     pub start_time: f64,
-    /// Stop time [s]; `None`: from the profile or the DefaultExperiment.
+    /// Stop time [s]; `None`: start time + the controller FMU's `profile_duration`.
     pub stop_time: Option<f64>,
     /// Tolerance passed to `fmi2SetupExperiment`; `None`: the FMU's own default.
     pub tolerance: Option<f64>,
@@ -78,7 +78,7 @@ impl Default for Case {
             plant: Map::new(),
             controller: Map::new(),
             step_size: None,
-            start_time: 0.0,
+            start_time: crate::contract::contract().default_start_time,
             stop_time: None,
             tolerance: None,
         }
@@ -131,7 +131,8 @@ impl Case {
             plant: parameters(&obj, "plant")?,
             controller: parameters(&obj, "controller")?,
             step_size: number(&obj, "step_size")?,
-            start_time: number(&obj, "start_time")?.unwrap_or(0.0),
+            start_time: number(&obj, "start_time")?
+                .unwrap_or(crate::contract::contract().default_start_time),
             stop_time: number(&obj, "stop_time")?,
             tolerance: number(&obj, "tolerance")?,
         })
@@ -153,11 +154,6 @@ impl Case {
             crate::contract::Role::Plant => &self.plant,
             crate::contract::Role::Controller => &self.controller,
         }
-    }
-
-    /// The controller's profile text, when the case sets one.
-    pub fn profile(&self) -> Option<&str> {
-        self.controller.get("profile").and_then(Value::as_str)
     }
 }
 
@@ -192,6 +188,6 @@ mod tests {
         let keys: Vec<_> = c.plant.keys().cloned().collect();
         assert_eq!(keys, ["r", "l"]);
         assert_eq!(c.controller.keys().collect::<Vec<_>>(), ["profile", "r"]);
-        assert_eq!(c.profile(), Some("case2"));
+        assert_eq!(c.controller["profile"], "case2");
     }
 }

@@ -9,14 +9,12 @@
 //! - [`slave`]: one FMU, unpacked ([`slave::Fmu`]) and instantiated ([`slave::Slave`]).
 //! - [`master`]: the closed loop.
 //! - [`record`]: the sampled signals, their CSV and summary.
-//! - [`monolithic`]: the same loop on the model code itself, without FMI (the benchmarks' floor).
 //! - [`logging`]: the FMUs' log lines.
 
 pub mod case;
 pub mod contract;
 pub mod logging;
 pub mod master;
-pub mod monolithic;
 pub mod record;
 pub mod slave;
 pub mod variables;

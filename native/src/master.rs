@@ -22,7 +22,7 @@ use crate::record::{Record, Status};
 use crate::slave::{CallFailure, Fmu, SetError, Slave};
 use std::time::Instant;
 
-/// The experiment a case resolves to.
+/// The experiment a run follows, its stop time known.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Experiment {
     pub start_time: f64,
@@ -32,42 +32,66 @@ pub struct Experiment {
     pub tolerance: Option<f64>,
 }
 
-/// The case's step and stop time, else the controller's DefaultExperiment (then the plant's);
-/// the stop time may also come from the duration of the profile the case sets.
-pub fn experiment(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Experiment, String> {
+/// The experiment a case resolves to before the FMUs run: the stop time may be left to the
+/// controller FMU (the contract's `stop_time_variable`, read in initialization mode).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    pub start_time: f64,
+    pub step_size: f64,
+    /// `None`: start_time + the FMU's `profile_duration`.
+    pub stop_time: Option<f64>,
+    pub tolerance: Option<f64>,
+}
+
+impl Plan {
+    /// The experiment that ends at `stop` (an error unless it is a whole number of steps).
+    pub fn experiment(&self, stop: f64) -> Result<Experiment, String> {
+        Ok(Experiment {
+            start_time: self.start_time,
+            stop_time: stop,
+            step_size: self.step_size,
+            steps: contract().steps(self.start_time, stop, self.step_size)?,
+            tolerance: self.tolerance,
+        })
+    }
+}
+
+/// The contract's rule: the case's step, else the controller's DefaultExperiment (then the
+/// plant's); the case's stop time, else the one the controller FMU will give (an error here
+/// when it has no variable to give it).
+pub fn plan(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Plan, String> {
     let de = [controller.default_experiment, plant.default_experiment];
     let h = case
         .step_size
         .or_else(|| de.iter().find_map(|d| d.step_size))
         .ok_or("no step size: give one (--step-size) or use FMUs with a DefaultExperiment")?;
-    let t0 = case.start_time;
-    let stop = match case.stop_time {
-        Some(t) => t,
-        None => profile_duration(case)
-            .map(|d| t0 + d)
-            .or_else(|| de.iter().find_map(|d| d.stop_time))
-            .ok_or("no stop time: give one (--stop-time)")?,
-    };
-    Ok(Experiment {
-        start_time: t0,
-        stop_time: stop,
+    let plan = Plan {
+        start_time: case.start_time,
         step_size: h,
-        steps: contract().steps(t0, stop, h)?,
+        stop_time: case.stop_time,
         tolerance: case.tolerance,
-    })
-}
-
-/// Duration [s] of the profile the case gives the controller (a preset name or grammar text).
-fn profile_duration(case: &Case) -> Option<f64> {
-    let theta0 = case
-        .controller
-        .get("theta0")
-        .and_then(|v| v.as_f64())
-        .unwrap_or(std::f64::consts::FRAC_PI_6);
-    compliant_fmu::control::profile::Profile::parse(case.profile()?, theta0)
-        .ok()
-        .map(|p| p.duration())
-        .filter(|d| *d > 0.0)
+    };
+    match plan.stop_time {
+        Some(stop) => {
+            plan.experiment(stop)?;
+        }
+        None => {
+            let var = &contract().stop_time_variable;
+            let fmu = match var.role {
+                Role::Plant => plant,
+                Role::Controller => controller,
+            };
+            fmu.real_vrs(&[&var.name]).map_err(|_| {
+                format!(
+                    "no stop time: the case gives none and the {} FMU {} has no Real '{}' to take it from (give --stop-time)",
+                    var.role.name(),
+                    fmu.model_name,
+                    var.name
+                )
+            })?;
+        }
+    }
+    Ok(plan)
 }
 
 /// Value references the loop uses, looked up once, and the values wired from one FMU to the
@@ -192,7 +216,7 @@ fn run_timed(
     start: Instant,
 ) -> Result<Record, String> {
     let c = contract();
-    let ex = experiment(case, plant_fmu, controller_fmu)?;
+    let plan = plan(case, plant_fmu, controller_fmu)?;
     let mut wiring = Wiring::new(c, plant_fmu, controller_fmu)?;
     let fmu_of = |role| match role {
         Role::Plant => plant_fmu,
@@ -205,18 +229,20 @@ fn run_timed(
     }
     let mut record = Record::new(
         case.name.clone(),
-        ex.start_time,
-        ex.step_size,
+        plan.start_time,
+        plan.step_size,
         c.width(),
         units,
     );
-    record.plan(ex.steps);
+    if let Some(stop) = plan.stop_time {
+        record.plan(plan.experiment(stop)?.steps);
+    }
     let mut scratch = vec![0.0; c.width()];
     logging::take_failures();
 
     let mut plant = plant_fmu.instantiate("plant")?;
     let mut controller = controller_fmu.instantiate("controller")?;
-    let (h, t0, n) = (ex.step_size, ex.start_time, ex.steps);
+    let (h, t0) = (plan.step_size, plan.start_time);
     let mut done = 0usize;
     let mut phase = Phase::Initialization;
     let mut loop_start = Instant::now();
@@ -226,7 +252,7 @@ fn run_timed(
             (&mut controller, &case.controller),
         ] {
             slave.set_all(values)?;
-            slave.setup_experiment(ex.tolerance, t0, Some(ex.stop_time))?;
+            slave.setup_experiment(plan.tolerance, t0, plan.stop_time)?;
         }
         // The step the controller's held-force compensation assumes before its first
         // fmi2DoStep (later it uses the last step's size): this master's step, unless the case
@@ -243,6 +269,27 @@ fn run_timed(
         }
         plant.enter_initialization_mode()?;
         controller.enter_initialization_mode()?;
+        if plan.stop_time.is_none() {
+            // The stop time the FMU gives (the controller's profile_duration): known only now.
+            let var = &c.stop_time_variable;
+            let slave = match var.role {
+                Role::Plant => &mut plant,
+                Role::Controller => &mut controller,
+            };
+            let vr = slave.fmu.real_vrs(&[&var.name]).map_err(Stop::Invalid)?;
+            let mut duration = [0.0];
+            slave.get_reals(&vr, &mut duration)?;
+            let d = duration[0];
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Stop::Invalid(format!(
+                    "no stop time: the case gives none and the {} FMU's {} is {d} s (give --stop-time)",
+                    var.role.name(),
+                    var.name
+                )));
+            }
+            record.plan(plan.experiment(t0 + d).map_err(Stop::Invalid)?.steps);
+        }
+        let n = record.steps_planned;
         wiring.exchange(&mut plant, &mut controller, &mut scratch)?;
         plant.exit_initialization_mode()?;
         controller.exit_initialization_mode()?;
@@ -287,7 +334,7 @@ fn run_timed(
     };
     match failure {
         None => {
-            record.t_end = t0 + n as f64 * h;
+            record.t_end = t0 + record.steps_planned as f64 * h;
             record.status = if record.warnings > 0 {
                 Status::Warning
             } else {

@@ -10,9 +10,29 @@ use fmi::fmi2::schema::{
 use std::collections::HashMap;
 use xml::reader::{EventReader, XmlEvent};
 
-/// The base type of a scalar variable (an Enumeration is set through the Integer functions and
-/// here also accepts an item name): the FMI layer's own type.
-pub use compliant_fmu::fmi2::Kind;
+/// The base type of a scalar variable, as its model description declares it (an Enumeration is
+/// set through the Integer functions and here also accepts an item name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    Integer,
+    Boolean,
+    String,
+    Enumeration,
+}
+
+impl Kind {
+    /// The element name in the model description: `Real`, `Integer`, ...
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Real => "Real",
+            Kind::Integer => "Integer",
+            Kind::Boolean => "Boolean",
+            Kind::String => "String",
+            Kind::Enumeration => "Enumeration",
+        }
+    }
+}
 
 /// The causality, reduced to what the master needs to know.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,21 +1,21 @@
-//! The closed loop without FMI: the plant and controller models of `compliant_fmu` called
-//! directly through their [`Model`] trait methods (`set_real`, `get_real`, `do_step`), with the
-//! exchange of [`crate::master`] and the same record. It is the floor the native master is
-//! measured against: what is left when the FMI layer, the shared libraries and the master's
-//! bookkeeping cost nothing.
+//! The closed loop without FMI: the plant and controller models called directly through their
+//! [`Model`] trait methods (`set_real`, `get_real`, `do_step`), with the exchange of
+//! `cosim_native::master` and the same record. It is the floor the native master is measured
+//! against: what is left when the FMI layer, the shared libraries and the master's bookkeeping
+//! cost nothing. The model code comes in through [`models`] alone.
 
-use crate::case::Case;
-use crate::contract::{Role, contract};
-use crate::master::Experiment;
-use crate::record::{Record, Status};
-use compliant_fmu::controller::Controller;
-use compliant_fmu::fmi2::{self, Kind, Model};
-use compliant_fmu::plant::Plant;
+pub mod models;
+
+use cosim_native::case::Case;
+use cosim_native::contract::{Role, contract};
+use cosim_native::master::Experiment;
+use cosim_native::record::{Record, Status};
+use models::{Controller, Kind, Model, ModelError, Plant, StepError, Variable, named};
 use serde_json::{Map, Value};
 use std::time::Instant;
 
-fn vr_of<M: Model>(name: &str) -> Result<fmi2::Variable, String> {
-    fmi2::variables::named(M::VARIABLES, name)
+fn vr_of<M: Model>(name: &str) -> Result<Variable, String> {
+    named(M::VARIABLES, name)
         .copied()
         .ok_or_else(|| format!("{} has no variable '{name}'", M::MODEL_IDENTIFIER))
 }
@@ -87,9 +87,9 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     let (plant_from, names) = links(Role::Controller, Role::Plant);
     let plant_in = vrs_of::<Plant, _>(&names)?;
 
-    let fail = |e: fmi2::ModelError| e.0;
+    let fail = |e: ModelError| e.0;
     let (t0, h, n) = (ex.start_time, ex.step_size, ex.steps);
-    let experiment = |m_tol: f64| fmi2::Experiment {
+    let experiment = |m_tol: f64| models::Experiment {
         tolerance: ex.tolerance.unwrap_or(m_tol),
         start_time: t0,
     };
@@ -113,7 +113,7 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
         for (&vr, &i) in plant_in.iter().zip(&plant_from) {
             plant.set_real(vr, c[i])?;
         }
-        Ok::<_, fmi2::ModelError>(())
+        Ok::<_, ModelError>(())
     };
     let mut scratch = vec![0.0; c.width()];
     exchange(&mut plant, &mut controller, &mut scratch).map_err(fail)?;
@@ -124,7 +124,7 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     record.plan(n);
     record.init_time = start.elapsed().as_secs_f64();
     let mut warnings = Vec::new();
-    let step_failed = |e: fmi2::StepError| format!("{e:?}");
+    let step_failed = |e: StepError| format!("{e:?}");
     let loop_start = Instant::now();
     for k in 0..n {
         let t = t0 + k as f64 * h;
