@@ -5,6 +5,7 @@
 //!
 //! - [`contract`]: the master contract (`cosim/contract.json`): names, wiring, rules, figures.
 //! - [`case`]: case files and `FMU.NAME=VALUE` overrides.
+//! - [`model_description`]: the one reader of a `modelDescription.xml`, into the variable table.
 //! - [`variables`]: an FMU's variables by name (type, value reference, unit, enumeration items).
 //! - [`slave`]: one FMU, unpacked ([`slave::Fmu`]) and instantiated ([`slave::Slave`]).
 //! - [`master`]: the closed loop.
@@ -15,6 +16,7 @@ pub mod case;
 pub mod contract;
 pub mod logging;
 pub mod master;
+pub mod model_description;
 pub mod record;
 pub mod slave;
 pub mod variables;

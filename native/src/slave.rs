@@ -2,6 +2,8 @@
 //! its model description (loaded once), [`Slave`] one instance of it, with variables set by name
 //! and typed by the model description, and batched Real access by value reference for the loop.
 
+pub use crate::model_description::DefaultExperiment;
+use crate::model_description::ModelDescription;
 use crate::variables::{Kind, Variables};
 use fmi::fmi2::Fmi2Error;
 use fmi::fmi2::import::Fmi2Import;
@@ -40,15 +42,6 @@ pub enum SetError {
     Refused(CallFailure),
 }
 
-/// The DefaultExperiment of a model description (every field optional).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct DefaultExperiment {
-    pub start_time: Option<f64>,
-    pub stop_time: Option<f64>,
-    pub tolerance: Option<f64>,
-    pub step_size: Option<f64>,
-}
-
 /// An unpacked FMU: its archive in a temporary directory, its model description, its variables.
 pub struct Fmu {
     pub path: PathBuf,
@@ -61,39 +54,21 @@ pub struct Fmu {
 }
 
 impl Fmu {
-    /// Unpacks `path` and reads its model description; it must offer Co-Simulation.
+    /// Unpacks `path` and reads its model description ([`ModelDescription`]); it must offer
+    /// Co-Simulation. (The `fmi` crate reads the description too, for its own instantiation.)
     pub fn load(path: &Path) -> Result<Self, String> {
         let import: Fmi2Import = fmi::import::from_path(path)
             .map_err(|e| format!("cannot load {}: {e}", path.display()))?;
-        let md = import.model_description();
+        let md = ModelDescription::read(&import.archive_path().join("modelDescription.xml"))?;
         if md.co_simulation.is_none() {
             return Err(format!("{}: no CoSimulation interface", path.display()));
         }
-        let xml_path = import.archive_path().join("modelDescription.xml");
-        let xml_text = std::fs::read_to_string(&xml_path)
-            .map_err(|e| format!("cannot read {}: {e}", xml_path.display()))?;
-        let variables = Variables::new(md, &xml_text)?;
-        let default_experiment = md
-            .default_experiment
-            .as_ref()
-            .map(|d| DefaultExperiment {
-                start_time: d.start_time,
-                stop_time: d.stop_time,
-                tolerance: d.tolerance,
-                step_size: d.step_size,
-            })
-            .unwrap_or_default();
-        let log_categories = md
-            .log_categories
-            .as_ref()
-            .map(|c| c.categories.iter().map(|c| c.name.clone()).collect())
-            .unwrap_or_default();
         Ok(Fmu {
             path: path.to_path_buf(),
-            model_name: md.model_name.clone(),
-            variables,
-            default_experiment,
-            log_categories,
+            model_name: md.model_name,
+            variables: md.variables,
+            default_experiment: md.default_experiment,
+            log_categories: md.log_categories,
             import,
         })
     }

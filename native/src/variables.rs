@@ -1,14 +1,8 @@
-//! The variables of an FMU by name: value reference, type, unit and, for Enumerations, the item
-//! names of the declared type.
-//!
-//! The `fmi` crate's schema gives names, value references, types and causality; it drops the
-//! `unit` and `declaredType` attributes, so those are read from the raw `modelDescription.xml`.
+//! The variables of an FMU by name: value reference, type, causality, unit and, for
+//! Enumerations, the item names of the declared type. [`crate::model_description`] reads them
+//! from the model description.
 
-use fmi::fmi2::schema::{
-    Causality as SchemaCausality, Fmi2ModelDescription, ScalarVariableElement,
-};
 use std::collections::HashMap;
-use xml::reader::{EventReader, XmlEvent};
 
 /// The base type of a scalar variable, as its model description declares it (an Enumeration is
 /// set through the Integer functions and here also accepts an item name).
@@ -38,6 +32,7 @@ impl Kind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Causality {
     Parameter,
+    CalculatedParameter,
     Input,
     Output,
     Other,
@@ -64,110 +59,15 @@ pub struct Variables {
     order: Vec<String>,
 }
 
-/// What the raw XML adds to the schema: per variable its unit and declared type, and the items
-/// of every Enumeration type.
-#[derive(Debug, Default)]
-struct Extras {
-    unit: HashMap<String, String>,
-    declared_type: HashMap<String, String>,
-    items: HashMap<String, Vec<(String, i32)>>,
-}
-
-fn attribute<'a>(attributes: &'a [xml::attribute::OwnedAttribute], name: &str) -> Option<&'a str> {
-    attributes
-        .iter()
-        .find(|a| a.name.local_name == name)
-        .map(|a| a.value.as_str())
-}
-
-fn extras(xml_text: &str) -> Result<Extras, String> {
-    let mut out = Extras::default();
-    let mut simple_type: Option<String> = None;
-    let mut variable: Option<String> = None;
-    for event in EventReader::new(xml_text.as_bytes()) {
-        let event = event.map_err(|e| format!("modelDescription.xml: {e}"))?;
-        match event {
-            XmlEvent::StartElement {
-                name, attributes, ..
-            } => match name.local_name.as_str() {
-                "SimpleType" => simple_type = attribute(&attributes, "name").map(str::to_owned),
-                "Item" => {
-                    if let (Some(t), Some(item), Some(value)) = (
-                        &simple_type,
-                        attribute(&attributes, "name"),
-                        attribute(&attributes, "value"),
-                    ) {
-                        let value = value
-                            .trim()
-                            .parse::<i32>()
-                            .map_err(|_| format!("item '{item}' of type '{t}': bad value"))?;
-                        out.items
-                            .entry(t.clone())
-                            .or_default()
-                            .push((item.to_owned(), value));
-                    }
-                }
-                "ScalarVariable" => variable = attribute(&attributes, "name").map(str::to_owned),
-                "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
-                    if let Some(v) = &variable {
-                        if let Some(unit) = attribute(&attributes, "unit") {
-                            out.unit.insert(v.clone(), unit.to_owned());
-                        }
-                        if let Some(t) = attribute(&attributes, "declaredType") {
-                            out.declared_type.insert(v.clone(), t.to_owned());
-                        }
-                    }
-                }
-                _ => {}
-            },
-            XmlEvent::EndElement { name } => match name.local_name.as_str() {
-                "SimpleType" => simple_type = None,
-                "ScalarVariable" => variable = None,
-                _ => {}
-            },
-            _ => {}
-        }
-    }
-    Ok(out)
-}
-
 impl Variables {
-    /// The variables of `md`, completed from the raw XML text of the same model description.
-    pub fn new(md: &Fmi2ModelDescription, xml_text: &str) -> Result<Self, String> {
-        let extras = extras(xml_text)?;
+    /// The table of `list`, in model-description order.
+    pub fn from_list(list: Vec<Variable>) -> Self {
         let mut vars = Variables::default();
-        for sv in &md.model_variables.variables {
-            let kind = match sv.elem {
-                ScalarVariableElement::Real(_) => Kind::Real,
-                ScalarVariableElement::Integer(_) => Kind::Integer,
-                ScalarVariableElement::Boolean(_) => Kind::Boolean,
-                ScalarVariableElement::String => Kind::String,
-                ScalarVariableElement::Enumeration => Kind::Enumeration,
-            };
-            let causality = match sv.causality {
-                SchemaCausality::Parameter => Causality::Parameter,
-                SchemaCausality::Input => Causality::Input,
-                SchemaCausality::Output => Causality::Output,
-                _ => Causality::Other,
-            };
-            let items = extras
-                .declared_type
-                .get(&sv.name)
-                .and_then(|t| extras.items.get(t))
-                .cloned()
-                .unwrap_or_default();
-            let var = Variable {
-                name: sv.name.clone(),
-                vr: sv.value_reference,
-                kind,
-                causality,
-                unit: extras.unit.get(&sv.name).cloned().unwrap_or_default(),
-                items,
-            };
-            vars.order.push(sv.name.clone());
-            vars.by_name.insert(sv.name.clone(), var);
+        for v in list {
+            vars.order.push(v.name.clone());
+            vars.by_name.insert(v.name.clone(), v);
         }
-        Ok(vars)
+        vars
     }
 
     /// Whether the model has a variable `name`.
@@ -201,35 +101,5 @@ impl Variables {
                 }
             })
             .collect()
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const XML: &str = r#"<?xml version="1.0"?>
-<fmiModelDescription fmiVersion="2.0" modelName="M" guid="{g}">
-  <TypeDefinitions>
-    <SimpleType name="Law"><Enumeration>
-      <Item name="exact" value="1"/><Item name="linear" value="3"/>
-    </Enumeration></SimpleType>
-  </TypeDefinitions>
-  <ModelVariables>
-    <ScalarVariable name="x" valueReference="2" causality="output"><Real unit="m"/></ScalarVariable>
-    <ScalarVariable name="law" valueReference="18" causality="parameter" variability="fixed">
-      <Enumeration declaredType="Law" start="1"/></ScalarVariable>
-  </ModelVariables>
-</fmiModelDescription>"#;
-
-    #[test]
-    fn units_and_enumeration_items_come_from_the_raw_xml() {
-        let e = extras(XML).unwrap();
-        assert_eq!(e.unit["x"], "m");
-        assert_eq!(e.declared_type["law"], "Law");
-        assert_eq!(
-            e.items["Law"],
-            vec![("exact".to_string(), 1), ("linear".to_string(), 3)]
-        );
     }
 }
