@@ -25,8 +25,8 @@ options:
   --profile TEXT         the controller's profile (a preset name or grammar text), the same
                          as --set controller.profile=TEXT
   --step-size H          communication step [s] (default: the case's, else the FMU's)
-  --stop-time T          stop time [s] (default: the case's, else the profile's duration,
-                         else the FMU's)
+  --stop-time T          stop time [s] (default: the case's, else the profile's duration:
+                         the controller FMU's profile_duration)
   --tolerance TOL        tolerance for fmi2SetupExperiment (default: the case's, else the
                          FMU's own)
   --log                  echo the FMUs' log lines to stderr
@@ -46,13 +46,23 @@ struct Options {
     log: bool,
 }
 
-fn number(flag: &str, value: Option<String>) -> Result<f64, String> {
-    let v = value.ok_or_else(|| format!("{flag} needs a value"))?;
+/// The value of `flag` as text; `missing` when there is none.
+fn text(p: &mut lexopt::Parser, flag: &str, missing: &str) -> Result<String, String> {
+    let value = p.value().map_err(|_| missing.to_string())?;
+    value
+        .into_string()
+        .map_err(|v| format!("{flag}: '{}' is not UTF-8", v.to_string_lossy()))
+}
+
+fn number(p: &mut lexopt::Parser, flag: &str) -> Result<f64, String> {
+    let v = text(p, flag, &format!("{flag} needs a value"))?;
     v.parse()
         .map_err(|_| format!("{flag}: '{v}' is not a number"))
 }
 
-fn parse(args: impl Iterator<Item = String>) -> Result<Option<Options>, String> {
+/// The options, or `None` for --help. `--flag value` and `--flag=value` both work.
+fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
+    use lexopt::Arg::{Long, Short, Value as Positional};
     let mut o = Options {
         case: None,
         csv: None,
@@ -64,34 +74,34 @@ fn parse(args: impl Iterator<Item = String>) -> Result<Option<Options>, String> 
         tolerance: None,
         log: false,
     };
-    let mut args = args.peekable();
-    while let Some(arg) = args.next() {
-        // --flag=value is accepted as well as --flag value.
-        let (flag, inline) = match arg.split_once('=') {
-            Some((f, v)) if f.starts_with("--") => (f.to_string(), Some(v.to_string())),
-            _ => (arg.clone(), None),
-        };
-        let mut value = || inline.clone().or_else(|| args.next());
-        match flag.as_str() {
-            "-h" | "--help" => return Ok(None),
-            "--csv" => o.csv = Some(value().ok_or("--csv needs a path")?.into()),
-            "--plant" => o.plant = value().ok_or("--plant needs a path")?.into(),
-            "--controller" => o.controller = value().ok_or("--controller needs a path")?.into(),
-            "--set" => o.assignments.push(Assignment::parse(
-                &value().ok_or("--set needs FMU.NAME=VALUE")?,
-            )?),
-            "--profile" => o.assignments.push(Assignment {
+    while let Some(arg) = p.next().map_err(|e| e.to_string())? {
+        match arg {
+            Short('h') | Long("help") => return Ok(None),
+            Long("csv") => o.csv = Some(text(&mut p, "--csv", "--csv needs a path")?.into()),
+            Long("plant") => o.plant = text(&mut p, "--plant", "--plant needs a path")?.into(),
+            Long("controller") => {
+                o.controller = text(&mut p, "--controller", "--controller needs a path")?.into()
+            }
+            Long("set") => o.assignments.push(Assignment::parse(&text(
+                &mut p,
+                "--set",
+                "--set needs FMU.NAME=VALUE",
+            )?)?),
+            Long("profile") => o.assignments.push(Assignment {
                 target: cosim_native::case::Target::Controller,
                 name: "profile".into(),
-                value: Value::String(value().ok_or("--profile needs a text")?),
+                value: Value::String(text(&mut p, "--profile", "--profile needs a text")?),
             }),
-            "--step-size" => o.step_size = Some(number("--step-size", value())?),
-            "--stop-time" => o.stop_time = Some(number("--stop-time", value())?),
-            "--tolerance" => o.tolerance = Some(number("--tolerance", value())?),
-            "--log" => o.log = true,
-            f if f.starts_with('-') && f.len() > 1 => return Err(format!("unknown option {f}")),
-            _ if o.case.is_none() => o.case = Some(arg.into()),
-            _ => return Err(format!("unexpected argument '{arg}'")),
+            Long("step-size") => o.step_size = Some(number(&mut p, "--step-size")?),
+            Long("stop-time") => o.stop_time = Some(number(&mut p, "--stop-time")?),
+            Long("tolerance") => o.tolerance = Some(number(&mut p, "--tolerance")?),
+            Long("log") => o.log = true,
+            Short(c) => return Err(format!("unknown option -{c}")),
+            Long(f) => return Err(format!("unknown option --{f}")),
+            Positional(v) if o.case.is_none() => o.case = Some(v.into()),
+            Positional(v) => {
+                return Err(format!("unexpected argument '{}'", v.to_string_lossy()));
+            }
         }
     }
     Ok(Some(o))
@@ -136,7 +146,7 @@ fn run(o: &Options) -> Result<bool, String> {
 }
 
 fn main() -> ExitCode {
-    match parse(std::env::args().skip(1)) {
+    match parse(lexopt::Parser::from_env()) {
         Ok(None) => {
             println!("{USAGE}");
             ExitCode::SUCCESS
@@ -153,5 +163,61 @@ fn main() -> ExitCode {
             eprintln!("cosim-native: {e}\n\n{USAGE}");
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options(args: &[&str]) -> Result<Option<Options>, String> {
+        parse(lexopt::Parser::from_args(args))
+    }
+
+    #[test]
+    fn flags_take_their_value_after_a_space_or_an_equals_sign() {
+        let o = options(&[
+            "case.json",
+            "--csv=out.csv",
+            "--step-size",
+            "2e-8",
+            "--stop-time=1e-5",
+            "--set",
+            "plant.r=1e-4",
+            "--profile",
+            "rise 1us to 60deg; dwell 1us",
+            "--log",
+        ])
+        .unwrap()
+        .unwrap();
+        assert_eq!(o.case, Some(PathBuf::from("case.json")));
+        assert_eq!(o.csv, Some(PathBuf::from("out.csv")));
+        assert_eq!(
+            (o.step_size, o.stop_time, o.tolerance),
+            (Some(2e-8), Some(1e-5), None)
+        );
+        assert_eq!(o.assignments.len(), 2);
+        assert_eq!(o.assignments[1].value, "rise 1us to 60deg; dwell 1us");
+        assert!(o.log);
+        assert!(options(&["--help"]).unwrap().is_none());
+        assert!(options(&["-h", "--bogus"]).unwrap().is_none());
+    }
+
+    #[test]
+    fn bad_usage_is_named() {
+        let err = |args: &[&str]| options(args).err().unwrap();
+        assert_eq!(err(&["--bogus"]), "unknown option --bogus");
+        assert_eq!(err(&["-x"]), "unknown option -x");
+        assert_eq!(err(&["--step-size"]), "--step-size needs a value");
+        assert_eq!(
+            err(&["--step-size", "abc"]),
+            "--step-size: 'abc' is not a number"
+        );
+        assert_eq!(err(&["--csv"]), "--csv needs a path");
+        assert_eq!(err(&["a.json", "b.json"]), "unexpected argument 'b.json'");
+        assert!(err(&["--set", "plant=1"]).starts_with("expected plant.NAME=VALUE"));
+        // a value that starts with a dash is still a value
+        let o = options(&["--stop-time", "-1"]).unwrap().unwrap();
+        assert_eq!(o.stop_time, Some(-1.0));
     }
 }
