@@ -3,6 +3,7 @@
 //! figures of the master contract.
 
 use crate::contract::{Contract, contract};
+use std::fmt::Write as _;
 use std::io::Write;
 
 /// How a run ended.
@@ -156,22 +157,27 @@ impl Record {
     }
 
     /// Writes the CSV: header `time [s],plant.x [m],...`, one row per sample, every value in
-    /// the shortest text that reads back to the same number.
+    /// the shortest text that reads back to the same number (`1.2e-4`).
     pub fn write_csv(&self, out: impl Write) -> std::io::Result<()> {
-        let mut w = std::io::BufWriter::new(out);
-        let header: Vec<String> = contract()
+        let mut w = csv::Writer::from_writer(out);
+        let header = contract()
             .column_names()
-            .iter()
+            .into_iter()
             .zip(&self.units)
-            .map(|(n, u)| format!("{n} [{u}]"))
-            .collect();
-        writeln!(w, "{}", header.join(","))?;
+            .map(|(n, u)| format!("{n} [{u}]"));
+        w.write_record(header)?;
+        let mut cell = String::new();
+        let mut field = |w: &mut csv::Writer<_>, v: f64| {
+            cell.clear();
+            let _ = write!(cell, "{v:e}");
+            w.write_field(&cell)
+        };
         for (k, row) in self.rows().enumerate() {
-            write!(w, "{:e}", self.time(k))?;
-            for v in row {
-                write!(w, ",{v:e}")?;
+            field(&mut w, self.time(k))?;
+            for &v in row {
+                field(&mut w, v)?;
             }
-            writeln!(w)?;
+            w.write_record(None::<&[u8]>)?;
         }
         w.flush()
     }
@@ -278,5 +284,62 @@ mod tests {
             .collect();
         assert_eq!(second[0], 1e-3);
         assert_eq!(second[1], 2.5e-300);
+    }
+
+    #[test]
+    fn a_header_cell_with_a_comma_is_quoted() {
+        let width = contract().width();
+        let mut units = vec!["s".to_string(), "N,m".to_string()];
+        units.extend((1..width).map(|_| "1".to_string()));
+        let mut r = Record::new("t".into(), 0.0, 1e-3, width, units);
+        r.push(&vec![0.0; width]);
+        let mut out = Vec::new();
+        r.write_csv(&mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(
+            text.starts_with("time [s],\"plant.x [N,m]\",plant.v [1]"),
+            "{text}"
+        );
+        assert!(text.ends_with("\n0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0,0e0\n"));
+    }
+
+    /// A record of `theta_ref`, `e_theta`, `x` samples (the rest 0) by the contract's columns.
+    fn record(samples: &[(f64, f64, f64)]) -> Record {
+        let c = contract();
+        let col = |s: &str| {
+            c.column(&crate::contract::Signal::parse(s).unwrap())
+                .unwrap()
+        };
+        let mut r = Record::new("t".into(), 0.0, 1e-3, c.width(), vec![]);
+        for &(theta_ref, e_theta, x) in samples {
+            let mut row = vec![0.0; c.width()];
+            row[col("controller.theta_ref")] = theta_ref;
+            row[col("controller.e_theta")] = e_theta;
+            row[col("plant.x")] = x;
+            r.push(&row);
+        }
+        r
+    }
+
+    #[test]
+    fn the_angle_error_counts_only_away_from_the_dead_centres() {
+        let deg = std::f64::consts::PI / 180.0;
+        let r = record(&[
+            (10.0 * deg, 0.5, -3e-6),
+            (90.0 * deg, 0.01, 2e-6),
+            (170.0 * deg, 0.7, 1e-6),
+        ]);
+        let names: Vec<&str> = contract().figures.iter().map(|f| f.name.as_str()).collect();
+        let f = r.figures();
+        let at = |n: &str| f[names.iter().position(|m| *m == n).unwrap()];
+        assert_eq!(at("max_e_theta"), 0.01);
+        assert_eq!(at("peak_x"), 3e-6);
+        let near = record(&[(1.0 * deg, 0.5, 0.0), (179.0 * deg, 0.5, 0.0)]);
+        let f = near.figures();
+        assert!(f[names.iter().position(|m| *m == "max_e_theta").unwrap()].is_nan());
+        assert!(
+            near.summary()
+                .contains("max |e_theta| (>= 15 deg from dead centres) = nan deg")
+        );
     }
 }
