@@ -4,7 +4,10 @@
 //!
 //! ```text
 //! each FMU:            set the case's parameters by name, fmi2SetupExperiment(tol, t0, stop)
-//! initialization mode: plant x, v -> controller x, v; controller F -> plant F
+//!                      (stop undefined when the case gives none); the controller's T_s = h
+//!                      unless the case sets it
+//! initialization mode: without a stop time, stop = t0 + the controller's profile_duration;
+//!                      plant x, v -> controller x, v; controller F -> plant F
 //! step k = 0 .. n-1:   t_k = t0 + k h (counted, never summed); read the plant's outputs, set the
 //!                      controller's x, v, read its outputs, set the plant's F, record sample k,
 //!                      fmi2DoStep(t_k, h) on the plant, then on the controller
@@ -164,8 +167,8 @@ enum Stop {
     Invalid(String),
     /// A call the FMU refused.
     Call(CallFailure),
-    /// An fmi2DoStep that failed, and on which instance ("plant", "controller").
-    Step(CallFailure, &'static str),
+    /// An fmi2DoStep that failed, and on which FMU.
+    Step(CallFailure, Role),
 }
 
 impl From<CallFailure> for Stop {
@@ -191,8 +194,8 @@ enum Phase {
 }
 
 /// Runs `case` on loaded FMUs. `Err` for a mistake in the case (unknown variable, wrong type,
-/// missing step) or an FMU that cannot be instantiated; a call the FMU refuses ends the run
-/// with that status in the record.
+/// no step, no stop time) or an FMU that cannot be instantiated; a call the FMU refuses ends
+/// the run with that status in the record.
 pub fn run_loaded(case: &Case, plant_fmu: &Fmu, controller_fmu: &Fmu) -> Result<Record, String> {
     run_timed(case, plant_fmu, controller_fmu, Instant::now())
 }
@@ -240,8 +243,8 @@ fn run_timed(
     let mut scratch = vec![0.0; c.width()];
     logging::take_failures();
 
-    let mut plant = plant_fmu.instantiate("plant")?;
-    let mut controller = controller_fmu.instantiate("controller")?;
+    let mut plant = plant_fmu.instantiate(Role::Plant.name())?;
+    let mut controller = controller_fmu.instantiate(Role::Controller.name())?;
     let (h, t0) = (plan.step_size, plan.start_time);
     let mut done = 0usize;
     let mut phase = Phase::Initialization;
@@ -312,10 +315,12 @@ fn run_timed(
         for k in 0..n {
             let t = t0 + k as f64 * h;
             record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
-            let warned_p = plant.do_step(t, h).map_err(|f| Stop::Step(f, "plant"))?;
+            let warned_p = plant
+                .do_step(t, h)
+                .map_err(|f| Stop::Step(f, Role::Plant))?;
             let warned_c = controller
                 .do_step(t, h)
-                .map_err(|f| Stop::Step(f, "controller"))?;
+                .map_err(|f| Stop::Step(f, Role::Controller))?;
             record.warnings += usize::from(warned_p || warned_c);
             done = k + 1;
         }
@@ -344,8 +349,8 @@ fn run_timed(
         Some((f, who)) => {
             let t_k = t0 + done as f64 * h;
             let reached = match who {
-                Some("plant") => plant.last_successful_time(),
-                Some(_) => controller.last_successful_time(),
+                Some(Role::Plant) => plant.last_successful_time(),
+                Some(Role::Controller) => controller.last_successful_time(),
                 None => None,
             };
             record.t_end = reached.unwrap_or(t_k);
@@ -353,7 +358,7 @@ fn run_timed(
             let mut message = format!(
                 "{}{} failed during {}",
                 f.function,
-                who.map_or(String::new(), |w| format!(" of the {w}")),
+                who.map_or(String::new(), |w| format!(" of the {}", w.name())),
                 match phase {
                     Phase::Initialization => "initialization",
                     Phase::Stepping => "stepping",

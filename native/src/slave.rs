@@ -75,15 +75,17 @@ impl Fmu {
 
     /// `fmi2Instantiate` for Co-Simulation (loads the shared library) with debug logging off,
     /// then, as the Python master does, `fmi2SetDebugLogging` on for the declared categories
-    /// among logStatusWarning, logStatusDiscard and logStatusError: a master wants to hear of
-    /// warnings and failures, not of every call.
+    /// among the contract's `log_categories` (logStatusWarning, logStatusDiscard,
+    /// logStatusError): a master wants to hear of warnings and failures, not of every call.
     pub fn instantiate(&self, instance_name: &str) -> Result<Slave<'_>, String> {
         let mut instance = self
             .import
             .instantiate_cs(instance_name, false, false)
             .map_err(|e| format!("{}: fmi2Instantiate failed: {e}", self.model_name))?;
-        let wanted: Vec<&str> = ["logStatusWarning", "logStatusDiscard", "logStatusError"]
-            .into_iter()
+        let wanted: Vec<&str> = crate::contract::contract()
+            .log_categories
+            .iter()
+            .map(String::as_str)
             .filter(|c| self.log_categories.iter().any(|d| d == c))
             .collect();
         if !wanted.is_empty() {
