@@ -400,13 +400,11 @@ class Result:
 # --------------------------------------------------------------------------------------------
 
 
-def _step_size(spec: dict, step_size: float | None, slaves: Mapping[str, Slave]) -> float:
-    """The step: given, else the case's, else the DefaultExperiment stepSize of the controller
-    FMU, then of the plant (the contract's rule)."""
-    if step_size is not None:
-        return float(step_size)
-    if spec.get("step_size") is not None:
-        return float(spec["step_size"])
+def _step_size(given: float | None, slaves: Mapping[str, Slave]) -> float:
+    """The step: the one given (argument or case), else the DefaultExperiment stepSize of the
+    controller FMU, then of the plant (the contract's rule)."""
+    if given is not None:
+        return float(given)
     for role in ("controller", "plant"):
         de = slaves[role].md.defaultExperiment
         if de is not None and de.stepSize is not None:
@@ -457,8 +455,10 @@ def run_case(
     if stop_time is None and spec.get("stop_time") is not None:
         stop_time = spec["stop_time"]
     stop = float(stop_time) if stop_time is not None else None
-    h = float(step_size if step_size is not None else spec.get("step_size") or 0.0)
-    n = contract.steps(t0, stop, h) if stop is not None and h else None
+    h_given = step_size if step_size is not None else spec.get("step_size")
+    h = float(h_given) if h_given is not None else math.nan
+    # With both given, a case that is not a whole number of steps is refused before instantiation.
+    n = contract.steps(t0, stop, h) if stop is not None and h_given is not None else None
     tolerance = spec.get("tolerance")
 
     log: list[LogRecord] = []
@@ -478,7 +478,7 @@ def run_case(
         plant = Slave(plant_fmu, "plant", log, echo=echo_log)
         controller = Slave(controller_fmu, "controller", log, echo=echo_log)
         slaves = {"plant": plant, "controller": controller}
-        h = _step_size(spec, step_size, slaves)
+        h = _step_size(h_given, slaves)
         if n is None and stop is not None:
             n = contract.steps(t0, stop, h)
         duration_from = _stop_time_variable(slaves) if stop is None else None
