@@ -1,8 +1,8 @@
 """Closed-loop figures a user can trust: both FMUs driven through the reference master
 `cosim.master` (plant CompliantMechanism + FeedbackLinearizingController, 20 ns steps).
 
-Oracles: physics.md (peak deflections 37.72 µm / 179.5 µm, suspension forces), the profile presets
-of src/control/profile.rs (dwell end times), the law of src/control/law.rs (error dynamics
+Oracles: docs/physics.md (peak deflections 37.72 µm / 179.5 µm, §4.6; suspension forces, §3.3), the profile presets
+of src/control/src/control/profile (dwell end times), the law of src/control/law.rs (error dynamics
 ë + K_D ė + K_P e (+ K_I ∫e) = 0, second order in h with the held-step compensation, first order
 without) and analytic references generated here.
 """
@@ -30,10 +30,10 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 CASES = {name: load_case(ROOT / "cases" / f"{name}.json") for name in ("case1", "case2")}
 H = 2e-8
 
-#: physics.md §4: the paper's peak shuttle deflections [m].
+#: docs/physics.md §4.6: the paper's peak shuttle deflections [m].
 PEAK = {"case1": 37.72e-6, "case2": 179.5e-6}
 
-#: Ends of the dwells [s] of the presets (profile.rs CASE1 / CASE2): the initial 5 µs rest, then
+#: Ends of the dwells [s] of the presets (src/control/profile CASE1 / CASE2): the initial 5 µs rest, then
 #: per rise-dwell-return-dwell block the peak dwell and the rest dwell; the last rest is 5 µs.
 #: case1: 10 µs rises/returns and dwells; case2: rises/returns of 10, 15, 20 µs, 10 µs dwells.
 DWELL_ENDS = {
@@ -127,7 +127,7 @@ def test_held_force_compensation_order(plant_fmu, controller_fmu, matched, name)
                                          overrides={"controller": {"sampled_data_compensation": False}}))
     comp[H / 2] = max_abs_e_theta_deg(run(plant_fmu, controller_fmu, name, step_size=H / 2))
     assert raw[H] > 50 * comp[H], (raw, comp)
-    assert raw[H] > 0.1  # ≈ 0.4–1.4° (physics.md §5)
+    assert raw[H] > 0.1  # ≈ 0.4–1.4° (docs/physics.md §5.1)
     assert 1.8 < raw[H] / raw[H / 2] < 2.2, raw  # halving h halves it: first order
     assert 3.6 < comp[H] / comp[H / 2] < 4.4, comp  # quarters it: second order
 
@@ -295,7 +295,7 @@ def test_failed_step_stops_cleanly(plant_fmu, controller_fmu):
 
 def test_static_load_deflection_matches_physics(plant_fmu):
     """The load-deflection curves the main job plots (Fig. 7, Fig. 11) come from the plant FMU in
-    initialization mode (x0 swept, F_spring read): they match physics.md §3 to 0.01 µN."""
+    initialization mode (x0 swept, F_spring read): they match docs/physics.md §3.3 to 0.01 µN."""
     table = {  # X [m]: (exact, fit, linear) [µN]
         37.72e-6: (116.61, 122.67, 115.92),
         70e-6: (219.57, 226.93, 215.13),

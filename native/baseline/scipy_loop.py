@@ -42,9 +42,12 @@ from scipy.interpolate import CubicSpline
 from scipy.special import elliprd, elliprf
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+from cosim.contract import away_from_dead_centres  # noqa: E402
+
 DEG = math.pi / 180.0
 
-# The controller FMU's presets (src/control/profile.rs), for theta0 = 30 deg.
+# The controller FMU's presets (src/control/src/control/profile), for theta0 = 30 deg.
 PRESETS = {
     "case1": "dwell 5us; "
     "rise 10us to 88.93284768475533deg linear; dwell 10us; return 10us linear; dwell 10us; "
@@ -86,7 +89,7 @@ def start_values(model: str) -> dict:
 
 
 def elastica_u_p(phi0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(u, p) of the cantilever with tip angle phi0 in (0, pi/2) (physics.md §1).
+    """(u, p) of the cantilever with tip angle phi0 in (0, pi/2) (docs/physics.md §1.2).
 
     With s = sin phi0, c = cos phi0: m = k^2 = (1 + s)/2, k'^2 = c^2 / (2 (1 + s)), and the
     complementary amplitude psi of theta1 (tan theta1 tan psi = 1/k') has sin psi = sqrt(2s/(1+s)),
@@ -406,9 +409,9 @@ def read_master_csv(path: str) -> dict:
 
 
 def errors(sim: dict, ref: dict) -> tuple[float, float, float]:
-    """(max |dx| / peak |x|, max |d e_theta| [deg] where the reference is >= 15 deg from a dead
-    centre, max |dF| / peak |F|) of `sim` against `ref`."""
-    mask = np.minimum(ref["theta_ref"], math.pi - ref["theta_ref"]) >= math.radians(15.0)
+    """(max |dx| / peak |x|, max |d e_theta| [deg] where the reference is at least the master
+    contract's margin from a dead centre, max |dF| / peak |F|) of `sim` against `ref`."""
+    mask = away_from_dead_centres(ref["theta_ref"])
     ex = np.max(np.abs(sim["x"] - ref["x"])) / np.max(np.abs(ref["x"]))
     eth = math.degrees(np.max(np.abs(sim["e_theta"][mask] - ref["e_theta"][mask])))
     ef = np.max(np.abs(sim["F"] - ref["F"])) / np.max(np.abs(ref["F"]))
@@ -432,7 +435,7 @@ def main() -> None:
     table = ElasticaTable()
     table_time = time.perf_counter() - t
     sim = simulate(case, args.rtol, table, args.spline_call)
-    mask = np.minimum(sim["theta_ref"], math.pi - sim["theta_ref"]) >= math.radians(15.0)
+    mask = away_from_dead_centres(sim["theta_ref"])
     res = {
         "steps": sim["steps"], "loop_time": sim["loop_time"], "rhs_evaluations": sim["rhs_evaluations"],
         "rtol": args.rtol, "spline_call": args.spline_call, "table_time": table_time, "table_max_rel_error": table.max_relative_error(),

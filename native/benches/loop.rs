@@ -15,13 +15,13 @@
 //! Usage: `cargo bench -p cosim-native --bench loop -- [--quick] [--only LIST] [--out DIR]`
 //! with LIST a comma list of init, dostep, loop, scipy, fmpy, walltime.
 
-use compliant_fmu::fmi2::Model;
-use compliant_fmu::plant::Plant;
+mod floor;
+
 use cosim_native::case::Case;
 use cosim_native::master::{self, Experiment};
-use cosim_native::monolithic;
 use cosim_native::record::Record;
 use cosim_native::slave::Fmu;
+use floor::models::{self, ByReference, Model, Plant, plant_vr};
 use serde_json::Value;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -110,7 +110,9 @@ impl Bench {
     }
 
     fn experiment(&self, case: &Case) -> Experiment {
-        master::experiment(case, &self.plant, &self.controller).expect("case2 resolves")
+        let plan = master::plan(case, &self.plant, &self.controller).expect("case2 resolves");
+        plan.experiment(plan.stop_time.expect("case2 sets its stop time"))
+            .expect("case2 is a whole number of steps")
     }
 
     // ---------------------------------------------------------------------------------------
@@ -188,10 +190,9 @@ impl Bench {
             "\n[2] the plant's fmi2DoStep through the .so, F set before every step (median of 5 runs)"
         );
         let f_vr = self.plant.real_vrs(&["F"]).expect("F");
-        let out_vrs = self
-            .plant
-            .real_vrs(&master::PLANT_OUTPUTS)
-            .expect("outputs");
+        let outputs = &cosim_native::contract::contract().plant_outputs;
+        let names: Vec<&str> = outputs.iter().map(String::as_str).collect();
+        let out_vrs = self.plant.real_vrs(&names).expect("outputs");
         for model in [1, 2, 3] {
             let label = ["exact", "rational_fit", "linear"][model - 1];
             for h in [50e-9, 1e-6] {
@@ -213,7 +214,7 @@ impl Bench {
                 let mut step = Vec::new();
                 let mut set = Vec::new();
                 let mut full = Vec::new();
-                let mut out = [0.0; 6];
+                let mut out = vec![0.0; out_vrs.len()];
                 let mut t = 0.0;
                 let mut k = 0;
                 for _ in 0..runs {
@@ -285,16 +286,15 @@ impl Bench {
         runs: usize,
         n: usize,
     ) -> (f64, f64) {
-        use compliant_fmu::plant::interface::vr;
         let mut p = Plant::new();
         for (name, value) in &case.plant {
-            let var = compliant_fmu::fmi2::variables::named(Plant::VARIABLES, name)
-                .expect("a plant variable");
+            let var = models::named(Plant::VARIABLES, name).expect("a plant variable");
             p.set_real(var.vr, value.as_f64().expect("a Real"))
                 .expect("set");
         }
-        p.set_integer(vr::stiffness_model, model).expect("model");
-        p.enter_initialization(compliant_fmu::fmi2::Experiment {
+        p.set_integer(plant_vr::stiffness_model, model)
+            .expect("model");
+        p.enter_initialization(models::Experiment {
             tolerance: Plant::DEFAULT_TOLERANCE,
             start_time: 0.0,
         })
@@ -307,7 +307,7 @@ impl Bench {
         for _ in 0..runs {
             let t0 = Instant::now();
             for _ in 0..n {
-                p.set_real(vr::F, f[k]).expect("F");
+                p.set_real(plant_vr::F, f[k]).expect("F");
                 warnings.clear();
                 p.do_step(k as f64 * h, h, &mut warnings).expect("step");
                 k += 1;
@@ -334,12 +334,12 @@ impl Bench {
         for _ in 0..runs {
             let r = master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
             assert!(r.ok(), "{}", r.summary());
-            let m = monolithic::run(&self.case2, &ex).expect("floor");
-            same &= r.rows.len() == m.rows.len()
-                && r.rows
+            let m = floor::run(&self.case2, &ex).expect("floor");
+            same &= r.samples().len() == m.samples().len()
+                && r.samples()
                     .iter()
-                    .zip(&m.rows)
-                    .all(|(a, b)| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()));
+                    .zip(m.samples())
+                    .all(|(x, y)| x.to_bits() == y.to_bits());
             native.push(r.loop_time);
             native_wall.push(r.wall_time);
             floor.push(m.loop_time);
@@ -655,13 +655,13 @@ impl Bench {
         } else if what == "profile-floor" {
             let ex = self.experiment(&self.case2);
             for _ in 0..3 {
-                black_box(monolithic::run(&self.case2, &ex).expect("floor").rows.len());
+                black_box(floor::run(&self.case2, &ex).expect("floor").len());
             }
         } else {
             for _ in 0..3 {
                 let r =
                     master::run_loaded(&self.case2, &self.plant, &self.controller).expect("run");
-                black_box(r.rows.len());
+                black_box(r.len());
             }
         }
         println!("{what}: done");

@@ -63,9 +63,9 @@ pub struct Case {
     pub controller: Map<String, Value>,
     /// Communication step [s]; `None`: the controller's DefaultExperiment.
     pub step_size: Option<f64>,
-    /// Start time [s] (default 0).
+    /// Start time [s] (default: the contract's, 0).
     pub start_time: f64,
-    /// Stop time [s]; `None`: from the profile or the DefaultExperiment.
+    /// Stop time [s]; `None`: start time + the controller FMU's `profile_duration`.
     pub stop_time: Option<f64>,
     /// Tolerance passed to `fmi2SetupExperiment`; `None`: the FMU's own default.
     pub tolerance: Option<f64>,
@@ -78,7 +78,7 @@ impl Default for Case {
             plant: Map::new(),
             controller: Map::new(),
             step_size: None,
-            start_time: 0.0,
+            start_time: crate::contract::contract().default_start_time,
             stop_time: None,
             tolerance: None,
         }
@@ -131,7 +131,8 @@ impl Case {
             plant: parameters(&obj, "plant")?,
             controller: parameters(&obj, "controller")?,
             step_size: number(&obj, "step_size")?,
-            start_time: number(&obj, "start_time")?.unwrap_or(0.0),
+            start_time: number(&obj, "start_time")?
+                .unwrap_or(crate::contract::contract().default_start_time),
             stop_time: number(&obj, "stop_time")?,
             tolerance: number(&obj, "tolerance")?,
         })
@@ -147,26 +148,13 @@ impl Case {
         }
     }
 
-    /// The controller's profile text, when the case sets one.
-    pub fn profile(&self) -> Option<&str> {
-        self.controller.get("profile").and_then(Value::as_str)
+    /// The parameters the case sets on the FMU of `role`.
+    pub fn parameters(&self, role: crate::contract::Role) -> &Map<String, Value> {
+        match role {
+            crate::contract::Role::Plant => &self.plant,
+            crate::contract::Role::Controller => &self.controller,
+        }
     }
-}
-
-/// Number of communication steps from `t0` to `stop` with step `h`: round((stop − t0)/h), which
-/// must land on `stop` within 1e-6 h (steps are counted, t_k = t0 + k h, never summed).
-pub fn steps(t0: f64, stop: f64, h: f64) -> Result<usize, String> {
-    if !(h > 0.0 && h.is_finite()) {
-        return Err(format!("step_size = {h} must be positive and finite"));
-    }
-    let n = ((stop - t0) / h).round_ties_even();
-    if !(1.0..1e12).contains(&n) || (t0 + n * h - stop).abs() > 1e-6 * h {
-        return Err(format!(
-            "stop_time - start_time = {} s is not a whole number of steps of {h} s",
-            stop - t0
-        ));
-    }
-    Ok(n as usize)
 }
 
 #[cfg(test)]
@@ -200,15 +188,6 @@ mod tests {
         let keys: Vec<_> = c.plant.keys().cloned().collect();
         assert_eq!(keys, ["r", "l"]);
         assert_eq!(c.controller.keys().collect::<Vec<_>>(), ["profile", "r"]);
-        assert_eq!(c.profile(), Some("case2"));
-    }
-
-    #[test]
-    fn steps_are_counted_like_the_python_master() {
-        assert_eq!(steps(0.0, 1.2e-4, 2e-8), Ok(6000));
-        assert_eq!(steps(0.0, 1.5e-4, 2e-8), Ok(7500));
-        assert!(steps(0.0, 1.5e-4, 7e-9).is_err());
-        assert!(steps(0.0, 0.0, 1e-8).is_err());
-        assert!(steps(0.0, 1.0, 0.0).is_err());
+        assert_eq!(c.controller["profile"], "case2");
     }
 }

@@ -3,18 +3,20 @@
 //! import side. It runs the same exchange as the Python reference master (`cosim/master.py`) and
 //! gives the same numbers, at the cost of the FMUs' own arithmetic.
 //!
+//! - [`contract`]: the master contract (`cosim/contract.json`): names, wiring, rules, figures.
 //! - [`case`]: case files and `FMU.NAME=VALUE` overrides.
+//! - [`model_description`]: the one reader of a `modelDescription.xml`, into the variable table.
 //! - [`variables`]: an FMU's variables by name (type, value reference, unit, enumeration items).
 //! - [`slave`]: one FMU, unpacked ([`slave::Fmu`]) and instantiated ([`slave::Slave`]).
 //! - [`master`]: the closed loop.
 //! - [`record`]: the sampled signals, their CSV and summary.
-//! - [`monolithic`]: the same loop on the model code itself, without FMI (the benchmarks' floor).
 //! - [`logging`]: the FMUs' log lines.
 
 pub mod case;
+pub mod contract;
 pub mod logging;
 pub mod master;
-pub mod monolithic;
+pub mod model_description;
 pub mod record;
 pub mod slave;
 pub mod variables;

@@ -1,9 +1,13 @@
 //! The closed loop of the plant and the controller FMU, with exactly the exchange of the Python
-//! reference master (`cosim/master.py`), so both give the same numbers:
+//! reference master (`cosim/master.py`), so both give the same numbers. The names, the wiring
+//! and the experiment's rules are the master contract's (`cosim/contract.json`, [`contract`]):
 //!
 //! ```text
 //! each FMU:            set the case's parameters by name, fmi2SetupExperiment(tol, t0, stop)
-//! initialization mode: plant x, v -> controller x, v; controller F -> plant F
+//!                      (stop undefined when the case gives none); the controller's T_s = h
+//!                      unless the case sets it
+//! initialization mode: without a stop time, stop = t0 + the controller's profile_duration;
+//!                      plant x, v -> controller x, v; controller F -> plant F
 //! step k = 0 .. n-1:   t_k = t0 + k h (counted, never summed); read the plant's outputs, set the
 //!                      controller's x, v, read its outputs, set the plant's F, record sample k,
 //!                      fmi2DoStep(t_k, h) on the plant, then on the controller
@@ -14,29 +18,14 @@
 //! samples of the completed communication points. The loop allocates nothing: the record is
 //! reserved for all n + 1 samples, and each exchange is four batched get/set calls.
 
-use crate::case::{Case, steps};
+use crate::case::Case;
+use crate::contract::{Contract, Role, contract};
 use crate::logging;
-use crate::record::{COLUMNS, Record, Status};
+use crate::record::{Record, Status};
 use crate::slave::{CallFailure, Fmu, SetError, Slave};
 use std::time::Instant;
 
-/// The plant's outputs, recorded every step (x and v first: they go to the controller).
-pub const PLANT_OUTPUTS: [&str; 6] = ["x", "v", "theta", "F_spring", "u_beam", "sigma"];
-/// The controller's outputs, recorded every step (F first: it goes to the plant).
-pub const CONTROLLER_OUTPUTS: [&str; 8] = [
-    "F",
-    "x_ref",
-    "v_ref",
-    "a_ref",
-    "theta_ref",
-    "theta",
-    "e_x",
-    "e_theta",
-];
-const NP: usize = PLANT_OUTPUTS.len();
-const NC: usize = CONTROLLER_OUTPUTS.len();
-
-/// The experiment a case resolves to.
+/// The experiment a run follows, its stop time known.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Experiment {
     pub start_time: f64,
@@ -46,81 +35,130 @@ pub struct Experiment {
     pub tolerance: Option<f64>,
 }
 
-/// The case's step and stop time, else the controller's DefaultExperiment (then the plant's);
-/// the stop time may also come from the duration of the profile the case sets.
-pub fn experiment(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Experiment, String> {
+/// The experiment a case resolves to before the FMUs run: the stop time may be left to the
+/// controller FMU (the contract's `stop_time_variable`, read in initialization mode).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    pub start_time: f64,
+    pub step_size: f64,
+    /// `None`: start_time + the FMU's `profile_duration`.
+    pub stop_time: Option<f64>,
+    pub tolerance: Option<f64>,
+}
+
+impl Plan {
+    /// The experiment that ends at `stop` (an error unless it is a whole number of steps).
+    pub fn experiment(&self, stop: f64) -> Result<Experiment, String> {
+        Ok(Experiment {
+            start_time: self.start_time,
+            stop_time: stop,
+            step_size: self.step_size,
+            steps: contract().steps(self.start_time, stop, self.step_size)?,
+            tolerance: self.tolerance,
+        })
+    }
+}
+
+/// The contract's rule: the case's step, else the controller's DefaultExperiment (then the
+/// plant's); the case's stop time, else the one the controller FMU will give (an error here
+/// when it has no variable to give it).
+pub fn plan(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Plan, String> {
     let de = [controller.default_experiment, plant.default_experiment];
     let h = case
         .step_size
         .or_else(|| de.iter().find_map(|d| d.step_size))
         .ok_or("no step size: give one (--step-size) or use FMUs with a DefaultExperiment")?;
-    let t0 = case.start_time;
-    let stop = match case.stop_time {
-        Some(t) => t,
-        None => profile_duration(case)
-            .map(|d| t0 + d)
-            .or_else(|| de.iter().find_map(|d| d.stop_time))
-            .ok_or("no stop time: give one (--stop-time)")?,
-    };
-    Ok(Experiment {
-        start_time: t0,
-        stop_time: stop,
+    let plan = Plan {
+        start_time: case.start_time,
         step_size: h,
-        steps: steps(t0, stop, h)?,
+        stop_time: case.stop_time,
         tolerance: case.tolerance,
-    })
+    };
+    match plan.stop_time {
+        Some(stop) => {
+            plan.experiment(stop)?;
+        }
+        None => {
+            let var = &contract().stop_time_variable;
+            let fmu = match var.role {
+                Role::Plant => plant,
+                Role::Controller => controller,
+            };
+            fmu.real_vrs(&[&var.name]).map_err(|_| {
+                format!(
+                    "no stop time: the case gives none and the {} FMU {} has no Real '{}' to take it from (give --stop-time)",
+                    var.role.name(),
+                    fmu.model_name,
+                    var.name
+                )
+            })?;
+        }
+    }
+    Ok(plan)
 }
 
-/// Duration [s] of the profile the case gives the controller (a preset name or grammar text).
-fn profile_duration(case: &Case) -> Option<f64> {
-    let theta0 = case
-        .controller
-        .get("theta0")
-        .and_then(|v| v.as_f64())
-        .unwrap_or(std::f64::consts::FRAC_PI_6);
-    compliant_fmu::control::profile::Profile::parse(case.profile()?, theta0)
-        .ok()
-        .map(|p| p.duration())
-        .filter(|d| *d > 0.0)
-}
-
-/// Value references the loop uses, looked up once.
+/// Value references the loop uses, looked up once, and the values wired from one FMU to the
+/// other (by index among the recorded outputs).
 struct Wiring {
-    plant_out: [u32; NP],
-    plant_f: [u32; 1],
-    controller_in: [u32; 2],
-    controller_out: [u32; NC],
-}
-
-fn array<const N: usize>(v: Vec<u32>) -> [u32; N] {
-    v.try_into().expect("one value reference per name")
+    plant_out: Vec<u32>,
+    controller_out: Vec<u32>,
+    /// The controller's inputs set from the plant's outputs: value references, source indices
+    /// among the plant's outputs, and the values being set.
+    controller_in: Vec<u32>,
+    controller_from: Vec<usize>,
+    controller_values: Vec<f64>,
+    /// The same for the plant's inputs set from the controller's outputs.
+    plant_in: Vec<u32>,
+    plant_from: Vec<usize>,
+    plant_values: Vec<f64>,
 }
 
 impl Wiring {
-    fn new(plant: &Fmu, controller: &Fmu) -> Result<Self, String> {
+    fn new(c: &Contract, plant: &Fmu, controller: &Fmu) -> Result<Self, String> {
+        let names = |role| {
+            c.outputs(role)
+                .iter()
+                .map(String::as_str)
+                .collect::<Vec<_>>()
+        };
+        let to_controller = c.links(Role::Plant, Role::Controller);
+        let to_plant = c.links(Role::Controller, Role::Plant);
+        fn inputs<'a>(links: &[(usize, &'a str)]) -> Vec<&'a str> {
+            links.iter().map(|(_, n)| *n).collect()
+        }
         Ok(Wiring {
-            plant_out: array(plant.real_vrs(&PLANT_OUTPUTS)?),
-            plant_f: array(plant.real_vrs(&["F"])?),
-            controller_in: array(controller.real_vrs(&["x", "v"])?),
-            controller_out: array(controller.real_vrs(&CONTROLLER_OUTPUTS)?),
+            plant_out: plant.real_vrs(&names(Role::Plant))?,
+            controller_out: controller.real_vrs(&names(Role::Controller))?,
+            controller_in: controller.real_vrs(&inputs(&to_controller))?,
+            controller_from: to_controller.iter().map(|(i, _)| *i).collect(),
+            controller_values: vec![0.0; to_controller.len()],
+            plant_in: plant.real_vrs(&inputs(&to_plant))?,
+            plant_from: to_plant.iter().map(|(i, _)| *i).collect(),
+            plant_values: vec![0.0; to_plant.len()],
         })
     }
-}
 
-/// Plant outputs → controller → plant F at one communication point; returns the sample.
-#[inline]
-fn exchange(
-    w: &Wiring,
-    plant: &mut Slave,
-    controller: &mut Slave,
-) -> Result<[f64; COLUMNS], CallFailure> {
-    let mut row = [0.0; COLUMNS];
-    let (p, c) = row.split_at_mut(NP);
-    plant.get_reals(&w.plant_out, p)?;
-    controller.set_reals(&w.controller_in, &p[..2])?;
-    controller.get_reals(&w.controller_out, c)?;
-    plant.set_reals(&w.plant_f, &c[..1])?;
-    Ok(row)
+    /// Plant outputs → controller → plant inputs at one communication point, the sample into
+    /// `row` (the plant's outputs, then the controller's).
+    #[inline]
+    fn exchange(
+        &mut self,
+        plant: &mut Slave,
+        controller: &mut Slave,
+        row: &mut [f64],
+    ) -> Result<(), CallFailure> {
+        let (p, c) = row.split_at_mut(self.plant_out.len());
+        plant.get_reals(&self.plant_out, p)?;
+        for (v, &i) in self.controller_values.iter_mut().zip(&self.controller_from) {
+            *v = p[i];
+        }
+        controller.set_reals(&self.controller_in, &self.controller_values)?;
+        controller.get_reals(&self.controller_out, c)?;
+        for (v, &i) in self.plant_values.iter_mut().zip(&self.plant_from) {
+            *v = c[i];
+        }
+        plant.set_reals(&self.plant_in, &self.plant_values)
+    }
 }
 
 /// Why the loop stopped early.
@@ -129,8 +167,8 @@ enum Stop {
     Invalid(String),
     /// A call the FMU refused.
     Call(CallFailure),
-    /// An fmi2DoStep that failed, and on which instance ("plant", "controller").
-    Step(CallFailure, &'static str),
+    /// An fmi2DoStep that failed, and on which FMU.
+    Step(CallFailure, Role),
 }
 
 impl From<CallFailure> for Stop {
@@ -156,8 +194,8 @@ enum Phase {
 }
 
 /// Runs `case` on loaded FMUs. `Err` for a mistake in the case (unknown variable, wrong type,
-/// missing step) or an FMU that cannot be instantiated; a call the FMU refuses ends the run
-/// with that status in the record.
+/// no step, no stop time) or an FMU that cannot be instantiated; a call the FMU refuses ends
+/// the run with that status in the record.
 pub fn run_loaded(case: &Case, plant_fmu: &Fmu, controller_fmu: &Fmu) -> Result<Record, String> {
     run_timed(case, plant_fmu, controller_fmu, Instant::now())
 }
@@ -180,23 +218,34 @@ fn run_timed(
     controller_fmu: &Fmu,
     start: Instant,
 ) -> Result<Record, String> {
-    let ex = experiment(case, plant_fmu, controller_fmu)?;
-    let wiring = Wiring::new(plant_fmu, controller_fmu)?;
-    let mut units = vec!["s".to_string()];
-    units.extend(plant_fmu.units(&PLANT_OUTPUTS)?);
-    units.extend(controller_fmu.units(&CONTROLLER_OUTPUTS)?);
+    let c = contract();
+    let plan = plan(case, plant_fmu, controller_fmu)?;
+    let mut wiring = Wiring::new(c, plant_fmu, controller_fmu)?;
+    let fmu_of = |role| match role {
+        Role::Plant => plant_fmu,
+        Role::Controller => controller_fmu,
+    };
+    let mut units = vec![c.time_unit.clone()];
+    for role in Role::ALL {
+        let names: Vec<&str> = c.outputs(role).iter().map(String::as_str).collect();
+        units.extend(fmu_of(role).units(&names)?);
+    }
     let mut record = Record::new(
         case.name.clone(),
-        ex.start_time,
-        ex.step_size,
-        ex.steps,
+        plan.start_time,
+        plan.step_size,
+        c.width(),
         units,
     );
+    if let Some(stop) = plan.stop_time {
+        record.plan(plan.experiment(stop)?.steps);
+    }
+    let mut scratch = vec![0.0; c.width()];
     logging::take_failures();
 
-    let mut plant = plant_fmu.instantiate("plant")?;
-    let mut controller = controller_fmu.instantiate("controller")?;
-    let (h, t0, n) = (ex.step_size, ex.start_time, ex.steps);
+    let mut plant = plant_fmu.instantiate(Role::Plant.name())?;
+    let mut controller = controller_fmu.instantiate(Role::Controller.name())?;
+    let (h, t0) = (plan.step_size, plan.start_time);
     let mut done = 0usize;
     let mut phase = Phase::Initialization;
     let mut loop_start = Instant::now();
@@ -206,35 +255,76 @@ fn run_timed(
             (&mut controller, &case.controller),
         ] {
             slave.set_all(values)?;
-            slave.setup_experiment(ex.tolerance, t0, Some(ex.stop_time))?;
+            slave.setup_experiment(plan.tolerance, t0, plan.stop_time)?;
         }
         // The step the controller's held-force compensation assumes before its first
         // fmi2DoStep (later it uses the last step's size): this master's step, unless the case
         // sets it.
-        if !case.controller.contains_key("T_s") && controller_fmu.variables.contains("T_s") {
-            controller.set("T_s", &serde_json::Value::from(h))?;
+        let t_s = &c.step_size_parameter;
+        if !case.parameters(t_s.role).contains_key(&t_s.name)
+            && fmu_of(t_s.role).variables.contains(&t_s.name)
+        {
+            let slave = match t_s.role {
+                Role::Plant => &mut plant,
+                Role::Controller => &mut controller,
+            };
+            slave.set(&t_s.name, &serde_json::Value::from(h))?;
         }
         plant.enter_initialization_mode()?;
         controller.enter_initialization_mode()?;
-        exchange(&wiring, &mut plant, &mut controller)?;
+        if plan.stop_time.is_none() {
+            // The stop time the FMU gives (the controller's profile_duration): known only now.
+            let var = &c.stop_time_variable;
+            let slave = match var.role {
+                Role::Plant => &mut plant,
+                Role::Controller => &mut controller,
+            };
+            let vr = slave.fmu.real_vrs(&[&var.name]).map_err(Stop::Invalid)?;
+            let mut duration = [0.0];
+            slave.get_reals(&vr, &mut duration)?;
+            let d = duration[0];
+            if !(d.is_finite() && d > 0.0) {
+                return Err(Stop::Invalid(format!(
+                    "no stop time: the case gives none and the {} FMU's {} is {d} s (give --stop-time)",
+                    var.role.name(),
+                    var.name
+                )));
+            }
+            record.plan(plan.experiment(t0 + d).map_err(Stop::Invalid)?.steps);
+        }
+        let n = record.steps_planned;
+        wiring.exchange(&mut plant, &mut controller, &mut scratch)?;
         plant.exit_initialization_mode()?;
         controller.exit_initialization_mode()?;
-        record.sigma_ult = plant.get_real("sigma_ult").ok();
+        record.limits = c
+            .figures
+            .iter()
+            .map(|f| {
+                let (_, var) = f.limit.as_ref()?;
+                match var.role {
+                    Role::Plant => plant.get_real(&var.name),
+                    Role::Controller => controller.get_real(&var.name),
+                }
+                .ok()
+            })
+            .collect();
         record.init_time = loop_start.elapsed().as_secs_f64();
 
         phase = Phase::Stepping;
         loop_start = Instant::now();
         for k in 0..n {
             let t = t0 + k as f64 * h;
-            record.push(exchange(&wiring, &mut plant, &mut controller)?);
-            let warned_p = plant.do_step(t, h).map_err(|f| Stop::Step(f, "plant"))?;
+            record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
+            let warned_p = plant
+                .do_step(t, h)
+                .map_err(|f| Stop::Step(f, Role::Plant))?;
             let warned_c = controller
                 .do_step(t, h)
-                .map_err(|f| Stop::Step(f, "controller"))?;
+                .map_err(|f| Stop::Step(f, Role::Controller))?;
             record.warnings += usize::from(warned_p || warned_c);
             done = k + 1;
         }
-        record.push(exchange(&wiring, &mut plant, &mut controller)?);
+        record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
         plant.terminate()?;
         controller.terminate()?;
         Ok(())
@@ -249,7 +339,7 @@ fn run_timed(
     };
     match failure {
         None => {
-            record.t_end = t0 + n as f64 * h;
+            record.t_end = t0 + record.steps_planned as f64 * h;
             record.status = if record.warnings > 0 {
                 Status::Warning
             } else {
@@ -259,8 +349,8 @@ fn run_timed(
         Some((f, who)) => {
             let t_k = t0 + done as f64 * h;
             let reached = match who {
-                Some("plant") => plant.last_successful_time(),
-                Some(_) => controller.last_successful_time(),
+                Some(Role::Plant) => plant.last_successful_time(),
+                Some(Role::Controller) => controller.last_successful_time(),
                 None => None,
             };
             record.t_end = reached.unwrap_or(t_k);
@@ -268,17 +358,14 @@ fn run_timed(
             let mut message = format!(
                 "{}{} failed during {}",
                 f.function,
-                who.map_or(String::new(), |w| format!(" of the {w}")),
+                who.map_or(String::new(), |w| format!(" of the {}", w.name())),
                 match phase {
                     Phase::Initialization => "initialization",
                     Phase::Stepping => "stepping",
                 }
             );
             if let Phase::Stepping = phase {
-                message += &format!(
-                    " in step {done} (from t_k = {} s)",
-                    crate::record::format_g(t_k, 6)
-                );
+                message += &format!(" in step {done} (from t_k = {t_k:e} s)");
             }
             message += &format!(" with {}", f.status);
             let lines = logging::take_failures();

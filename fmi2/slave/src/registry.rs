@@ -65,12 +65,7 @@ pub fn withdraw(address: usize, model: TypeId, kind: Handle) -> bool {
 pub fn is_live(address: usize, model: TypeId, kind: Handle) -> bool {
     let key = (address, model, kind);
     let epoch = WITHDRAWN.load(Ordering::Acquire);
-    let cached = RECENTLY_LIVE.with(|recent| {
-        recent
-            .get()
-            .iter()
-            .any(|entry| *entry == Some((key, epoch)))
-    });
+    let cached = RECENTLY_LIVE.with(|recent| recent.get().contains(&Some((key, epoch))));
     if cached {
         return true;
     }
