@@ -1,6 +1,7 @@
 """Shared fixtures: the packaged FMUs (built by ./build_fmu.sh) and their model descriptions;
-and, imported from the harness that defines them, the fixtures that open instances:
-plant_lib, controller_lib, lib and make (tests/fmi2_harness.py)."""
+and, imported from the harnesses that define them, the fixtures that open instances:
+plant_lib, controller_lib, lib and make (tests/fmi2_harness.py), unzipdir and open_plant
+(tests/plant_harness.py)."""
 
 import pathlib
 import sys
@@ -9,6 +10,7 @@ import pytest
 from fmpy import read_model_description
 
 from fmi2_harness import controller_lib, lib, make, plant_lib  # noqa: F401  (fixtures)
+from plant_harness import open_plant, unzipdir  # noqa: F401  (fixtures)
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 DIST = ROOT / "dist"

@@ -1,4 +1,4 @@
-"""The plant beyond its limits, in the directions tests/test_plant_fmu.py does not drive:
+"""The plant beyond its limits, in the directions tests/test_plant_limits.py does not drive:
 pushed back beyond a stiffness model's range (the compression side) it returns fmi2Discard,
 stops on the limit with a finite state and enters stepFailed; an overdamped shuttle driven
 beyond sigma_ult on both sides gets one warning per excursion, with the sign of the stress.
