@@ -32,6 +32,7 @@
 //! the Rust library, and the shared library and the Rust library agree on every deserialized
 //! byte string.
 
+#[path = "../common/mod.rs"]
 mod common;
 
 use common::load;
