@@ -14,7 +14,7 @@ DeSerializeFMUstate) and fmi2Reset, driven through fmpy's FMU2Slave function tab
 - after fmi2Reset, from any state, the next run of both FMUs is bit-identical to fresh
   instances', whatever parameters, tolerance and times the previous run used.
 
-The harness (Library, Instance) is the one of tests/test_robustness.py.
+The harness (Library, Instance) is the one of tests/fmi2_harness.py.
 
 Build first: ./build_fmu.sh.  Run: .venv/bin/python -m pytest tests/test_fmu_state.py -q
 """
@@ -41,7 +41,7 @@ from fmpy.fmi2 import (
     fmi2Warning,
 )
 
-from test_robustness import (  # noqa: F401  (fixtures are used by name)
+from fmi2_harness import (  # noqa: F401  (fixtures are used by name)
     BIG_FORCE,
     Instance,
     Library,
@@ -275,7 +275,7 @@ CHILD = textwrap.dedent(
     from fmpy import extract
     tests, out, k, m, plant_fmu, controller_fmu, plant_state, controller_state = sys.argv[1:9]
     sys.path[:0] = [tests]
-    from test_robustness import Instance, Library
+    from fmi2_harness import Instance, Library
     from test_fmu_state import Loop
     # its own extraction: another copy of each shared library, loaded at another address
     unpack = lambda fmu, d: extract(fmu, os.path.abspath(d))

@@ -11,7 +11,7 @@
 6. a communication-point slack that grows with the step, and a loose stop-time check;
 7. tolerances no double can meet.
 
-The harness is the raw-function one of test_robustness.py (every status as returned, one log
+The harness is the raw-function one of fmi2_harness.py (every status as returned, one log
 per instance).
 """
 
@@ -27,7 +27,7 @@ import pytest
 from fmpy.fmi2 import fmi2Error, fmi2OK, fmi2Warning
 
 from test_fmu_state import Frame
-from test_robustness import (  # noqa: F401  (fixtures are used by name)
+from fmi2_harness import (  # noqa: F401  (fixtures are used by name)
     Instance,
     controller_lib,
     make,
@@ -89,7 +89,7 @@ POINTER_PROBE = textwrap.dedent(
     """
     import ctypes, sys
     sys.path.insert(0, sys.argv[1])
-    from test_robustness import Library, Instance
+    from fmi2_harness import Library, Instance
     from fmpy import extract
     from fmpy.fmi2 import fmi2FMUstate, fmi2Error
     lib = Library(sys.argv[2], extract(sys.argv[2]))
