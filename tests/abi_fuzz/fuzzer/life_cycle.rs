@@ -8,6 +8,7 @@ use crate::rules::{ERROR, Func, Func as F, OK, bit};
 use crate::shadow::Inst;
 use crate::values::c_bytes;
 use fmi2_slave::fmi::fmi2::binding::{self as fmi2, fmi2CallbackFunctions, fmi2String};
+use fmi2_slave::instance::MIN_TOLERANCE;
 use fmi2_slave::state::State;
 use std::ffi::{CStr, CString};
 use std::ptr::null;
@@ -180,12 +181,32 @@ impl Fuzzer {
         let tolerance = if rng.chance(0.7) {
             *rng.pick(&[1e-9, 1e-6, 1e-10, 1e-4])
         } else {
-            *rng.pick(&[0.0, -1e-6, f64::NAN, f64::INFINITY, 1.0, 0.5, 1e-14, 1e-300])
+            *rng.pick(&[
+                0.0,
+                -1e-6,
+                f64::NAN,
+                f64::INFINITY,
+                1.0,
+                0.5,
+                1e-14,
+                1e-15,
+                1e-300,
+            ])
         };
         let start = if rng.chance(0.8) {
             0.0
         } else {
-            *rng.pick(&[1e-6, -1.0, 1e4, 1e300, f64::NAN, f64::NEG_INFINITY, 5e-324])
+            *rng.pick(&[
+                1e-6,
+                -1.0,
+                1e4,
+                1.7e9,
+                1e10,
+                1e300,
+                f64::NAN,
+                f64::NEG_INFINITY,
+                5e-324,
+            ])
         };
         let stop_defined = *rng.pick(&[0, 0, 1]);
         let stop = if rng.chance(0.7) {
@@ -193,8 +214,8 @@ impl Fuzzer {
         } else {
             *rng.pick(&[start, start - 1.0, f64::NAN, f64::INFINITY, 1e300])
         };
-        let tol_bad =
-            tol_defined != 0 && !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0);
+        let tol_bad = tol_defined != 0
+            && !(tolerance.is_finite() && (MIN_TOLERANCE..1.0).contains(&tolerance));
         let stop_bad = stop_defined != 0 && !(stop.is_finite() && stop >= start);
         let bad = tol_bad || !start.is_finite() || stop_bad;
         let what = format!(

@@ -111,7 +111,7 @@ impl Fuzzer {
 
     /// Records a broken property: the first of each kind with the calls before it, the others
     /// counted (kinds differ in their text, numbers aside).
-    fn violation(&mut self, message: String) {
+    pub(super) fn violation(&mut self, message: String) {
         let kind: String = message
             .chars()
             .map(|c| if c.is_ascii_digit() { '#' } else { c })

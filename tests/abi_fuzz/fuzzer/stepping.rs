@@ -7,9 +7,51 @@ use crate::rules::{
 };
 use fmi2_slave::fmi::fmi2::binding as fmi2;
 use fmi2_slave::state::State;
+use fmi2_slave::{Causality, Kind};
 use std::time::Instant;
 
 impl Fuzzer {
+    /// The invariant after any call that returned OK: valid inputs (zero force for the plant,
+    /// the shuttle at rest at x = 0 for the controller) let every Real be read, and the state
+    /// saves and restores.
+    fn check_goes_on(&mut self, k: usize, i: usize, after: &str) {
+        let c = self.sides[k].insts[i].c;
+        let side = &self.sides[k];
+        let inputs: Vec<fmi2::fmi2ValueReference> = side
+            .vars
+            .iter()
+            .filter(|v| v.causality == Causality::Input && v.kind == Kind::Real)
+            .map(|v| v.vr)
+            .collect();
+        let reals: Vec<fmi2::fmi2ValueReference> = side
+            .vars
+            .iter()
+            .filter(|v| v.kind == Kind::Real)
+            .map(|v| v.vr)
+            .collect();
+        let zeros = vec![0.0; inputs.len()];
+        let mut out = vec![0.0; reals.len()];
+        let mut state: fmi2::fmi2FMUstate = std::ptr::null_mut();
+        // SAFETY: a live instance, arrays of the lengths given, a NULL state slot to fill.
+        let (set, get, save, restore, free) = unsafe {
+            let lib = &side.lib;
+            (
+                lib.fmi2SetReal(c, inputs.as_ptr(), inputs.len(), zeros.as_ptr()),
+                lib.fmi2GetReal(c, reals.as_ptr(), reals.len(), out.as_mut_ptr()),
+                lib.fmi2GetFMUstate(c, &mut state),
+                lib.fmi2SetFMUstate(c, state),
+                lib.fmi2FreeFMUstate(c, &mut state),
+            )
+        };
+        let statuses = [set, get, save, restore, free];
+        if statuses.iter().any(|&s| s != OK) || out.iter().any(|x| !x.is_finite()) {
+            self.violation(format!(
+                "after {after} returned OK on the {}: valid inputs, reading every Real and a state round trip gave {statuses:?}",
+                self.sides[k].label
+            ));
+        }
+    }
+
     /// Asks the FMU for its time (a recorded call); None if it may not say.
     pub(super) fn ask_time(&mut self, k: usize, i: usize) -> Option<f64> {
         let (c, states) = (self.sides[k].insts[i].c, self.sides[k].insts[i].states);
@@ -88,6 +130,9 @@ impl Fuzzer {
                 let inst = &mut self.sides[k].insts[i];
                 inst.states = bit(State::StepComplete);
                 inst.time = Some(t + h);
+                if self.rng.chance(0.2) {
+                    self.check_goes_on(k, i, &format!("fmi2DoStep(t = {t:e}, h = {h:e})"));
+                }
             }
             DISCARD => {
                 let inst = &mut self.sides[k].insts[i];
