@@ -5,7 +5,7 @@
 //!
 //! - [`physics`]: the elastica, the suspension, the slider–crank.
 //! - [`mechanism`]: the parameters that describe one mechanism.
-//! - [`ode`]: the integrators.
+//! - [`ode`]: the integrators; [`shuttle`]: the shuttle's motion over a step.
 //! - [`control`]: the dwell-profile generator and the control law.
 
 #![forbid(unsafe_code)]
@@ -14,5 +14,6 @@ pub mod control;
 pub mod mechanism;
 pub mod ode;
 pub mod physics;
+pub mod shuttle;
 
 pub use mechanism::MechanismParameters;

@@ -250,7 +250,7 @@ pub struct LawState {
 }
 
 /// The force to hold over one step, with the quantities it came from.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Command {
     /// Force to apply over [t_k, t_k + h], clipped to the limits \[N\].
     pub f: f64,
@@ -284,6 +284,27 @@ pub struct Law {
     pub limits: Limits,
     /// Evaluate the law mid-step on the predicted state (true) or at t_k on the measured state (false).
     pub sampled_data_compensation: bool,
+}
+
+impl Command {
+    /// Whether every number it holds is finite (what a restored state must meet).
+    pub fn is_finite(&self) -> bool {
+        let r = self.reference;
+        [
+            self.f,
+            self.f_unsaturated,
+            self.w,
+            self.e_x,
+            self.e_v,
+            self.integrand,
+            r.x,
+            r.v,
+            r.a,
+            r.theta,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+    }
 }
 
 fn finite(what: &'static str, value: f64) -> Result<f64, PhysicsError> {

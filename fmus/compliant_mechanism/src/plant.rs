@@ -5,11 +5,10 @@
 
 use crate::interface::{self, Inputs, Output, Parameters};
 use compliant_physics::MechanismParameters;
-use compliant_physics::ode::taylor::Oscillator;
-use compliant_physics::ode::{StopReason, TaylorOscillator, Tolerance, Work};
+use compliant_physics::ode::{StopReason, TaylorOscillator, Work};
 use compliant_physics::physics::slider_crank::SliderCrank;
-use compliant_physics::physics::suspension::Suspension;
 use compliant_physics::physics::{PhysicsError, SpringForce, SpringJet};
+use compliant_physics::shuttle::Shuttle;
 use fmi2_slave::{Experiment, Model, ModelError, StepError, ValueReference};
 use nalgebra::Vector2;
 
@@ -23,29 +22,34 @@ const MAX_DAMPING_RATIO: f64 = 1e4;
 /// The checked mechanism, fixed once initialization ends.
 #[derive(Debug, Clone, Copy)]
 struct Mechanism {
-    suspension: Suspension,
+    shuttle: Shuttle,
     crank: SliderCrank,
-    m: f64,
-    c: f64,
 }
 
 impl Mechanism {
     fn build(p: &MechanismParameters) -> Result<Self, PhysicsError> {
         let mechanism = Mechanism {
-            suspension: p.suspension()?,
+            shuttle: Shuttle {
+                suspension: p.suspension()?,
+                m: p.m,
+                c: p.c,
+            },
             crank: p.crank()?,
-            m: p.m,
-            c: p.c,
         };
         // Forces, stresses and their derivatives must stay finite over the model's whole range
         // (each parameter may be fine alone and their product still overflow).
-        let edge = mechanism.suspension.x_limit();
-        let finite = mechanism.suspension.stress(edge).is_ok_and(f64::is_finite)
+        let edge = mechanism.shuttle.suspension.x_limit();
+        let finite = mechanism
+            .shuttle
+            .suspension
+            .stress(edge)
+            .is_ok_and(f64::is_finite)
             && mechanism
+                .shuttle
                 .suspension
                 .spring_jet(edge)
                 .is_ok_and(|j| j.iter().all(|v| v.is_finite()))
-            && (mechanism.suspension.linear_stiffness() / p.m).is_finite();
+            && (mechanism.shuttle.suspension.linear_stiffness() / p.m).is_finite();
         if !finite {
             return Err(PhysicsError::Breaks {
                 what: "E",
@@ -54,8 +58,9 @@ impl Mechanism {
                 limit: f64::MAX,
             });
         }
-        let c_max =
-            MAX_DAMPING_RATIO * 2.0 * (mechanism.suspension.linear_stiffness() * p.m).sqrt();
+        let c_max = MAX_DAMPING_RATIO
+            * 2.0
+            * (mechanism.shuttle.suspension.linear_stiffness() * p.m).sqrt();
         if p.c > c_max {
             return Err(PhysicsError::Breaks {
                 what: "c",
@@ -73,9 +78,9 @@ impl Mechanism {
         Ok(Outputs {
             // Beyond its stroke the massless crank stays at the dead centre it reached.
             theta: self.crank.theta_of_x(x.clamp(x_min, x_max))?,
-            f_spring: self.suspension.spring_force(x)?,
-            u_beam: self.suspension.u_beam(x),
-            sigma: self.suspension.stress(x)?,
+            f_spring: self.shuttle.suspension.spring_force(x)?,
+            u_beam: self.shuttle.suspension.u_beam(x),
+            sigma: self.shuttle.suspension.stress(x)?,
         })
     }
 
@@ -87,8 +92,13 @@ impl Mechanism {
     /// The smallest |x| [m] at which |σ| reaches `sigma_ult` (∞ if it never does within the
     /// model's range): σ grows with |x|, so one comparison per step watches the stress.
     fn x_at_stress(&self, sigma_ult: f64) -> f64 {
-        let stress = |x: f64| self.suspension.stress(x).map_or(f64::INFINITY, f64::abs);
-        let (mut lo, mut hi) = (0.0, self.suspension.x_limit());
+        let stress = |x: f64| {
+            self.shuttle
+                .suspension
+                .stress(x)
+                .map_or(f64::INFINITY, f64::abs)
+        };
+        let (mut lo, mut hi) = (0.0, self.shuttle.suspension.x_limit());
         if stress(hi) < sigma_ult {
             return f64::INFINITY;
         }
@@ -159,20 +169,6 @@ pub struct PlantSnapshot {
 }
 
 impl Plant {
-    /// Integrator tolerances: relative, with an absolute floor far below any motion of
-    /// interest (a cantilever deflection u = 1e-5, and the velocity of that motion at ω_n), so
-    /// small vibrations get the requested accuracy too.
-    fn integrator(tolerance: f64, mech: &Mechanism) -> TaylorOscillator {
-        let omega = (mech.suspension.linear_stiffness() / mech.m).sqrt();
-        let x_scale = 1e-5 * mech.suspension.n_series as f64 * mech.suspension.l;
-        let v_scale = omega * x_scale;
-        let tolerance = Tolerance {
-            relative: tolerance,
-            absolute: Vector2::new(tolerance * x_scale, tolerance * v_scale),
-        };
-        TaylorOscillator::new(tolerance, 0.02 * std::f64::consts::TAU / omega)
-    }
-
     /// The rules each parameter obeys whatever the others are.
     fn check_fields(p: &Parameters) -> Result<(), ModelError> {
         p.mechanism.check()?;
@@ -190,7 +186,7 @@ impl Plant {
         let mechanism = Mechanism::build(&self.parameters.mechanism)?;
         Ok(Running {
             mechanism,
-            integrator: Self::integrator(self.tolerance, &mechanism),
+            integrator: mechanism.shuttle.integrator(self.tolerance),
             x_sigma: mechanism.x_at_stress(self.parameters.sigma_ult),
         })
     }
@@ -218,7 +214,12 @@ impl Plant {
         let x = self.y[0];
         let over = x.abs() >= run.x_sigma;
         if over && !self.overstressed {
-            let sigma = run.mechanism.suspension.stress(x).unwrap_or(f64::NAN);
+            let sigma = run
+                .mechanism
+                .shuttle
+                .suspension
+                .stress(x)
+                .unwrap_or(f64::NAN);
             warnings.push(format!(
                 "sigma = {sigma:.4e} Pa exceeds sigma_ult = {:.4e} Pa at t = {t:e} s (x = {x:.4e} m)",
                 self.parameters.sigma_ult
@@ -385,18 +386,15 @@ impl Model for Plant {
         let Some(run) = self.running.as_mut() else {
             return Err(StepError::Error("the model is not initialized".into()));
         };
-        let mech = &run.mechanism;
-        let oscillator = Oscillator {
-            m: mech.m,
-            c: mech.c,
-            f: self.inputs.F,
-        };
-        let jet = |x: f64| mech.suspension.spring_jet(x);
         // Over the step's own time [0, h], so that h keeps its full precision whatever the
         // clock reads (at t = 1.7e9 s a double resolves only 2.4e-7 s).
-        let result = run
-            .integrator
-            .integrate(jet, &oscillator, 0.0, self.y, h, &mut self.work);
+        let result = run.mechanism.shuttle.advance(
+            &mut run.integrator,
+            self.y,
+            self.inputs.F,
+            h,
+            &mut self.work,
+        );
         self.outputs = None;
         match result {
             Ok(y) => {
@@ -570,13 +568,22 @@ mod tests {
         .unwrap();
         p.exit_initialization().unwrap();
         let x_sigma = p.running.unwrap().x_sigma;
-        let sigma = |x: f64| p.running.unwrap().mechanism.suspension.stress(x).unwrap();
+        let sigma = |x: f64| {
+            p.running
+                .unwrap()
+                .mechanism
+                .shuttle
+                .suspension
+                .stress(x)
+                .unwrap()
+        };
         assert!((sigma(x_sigma) - p.parameters.sigma_ult).abs() < 1e-6 * p.parameters.sigma_ult);
         let mut w = Vec::new();
         let beyond = 1.2
             * p.running
                 .unwrap()
                 .mechanism
+                .shuttle
                 .suspension
                 .spring_force(x_sigma)
                 .unwrap();

@@ -7,15 +7,18 @@
 use crate::interface::{self, Inputs, Output, Parameters, ReferenceSource, vr};
 use compliant_physics::control::law::{Command, ExternalReference, Gains, Law, LawState, Limits};
 use compliant_physics::control::profile::{Profile, Reference};
+use compliant_physics::ode::{TaylorOscillator, Work};
 use compliant_physics::physics::slider_crank::SliderCrank;
-use compliant_physics::physics::suspension::Suspension;
+use compliant_physics::shuttle::Shuttle;
 use fmi2_slave::{Experiment, Model, ModelError, StepError, ValueReference};
+use nalgebra::Vector2;
 
 /// Everything that is fixed once the parameters are: checked and built.
 #[derive(Debug, Clone)]
 struct Built {
     law: Law,
-    spring: Suspension,
+    /// The controller's model of the plant.
+    shuttle: Shuttle,
     crank: SliderCrank,
     profile: Option<Profile>,
 }
@@ -46,7 +49,11 @@ fn build(p: &Parameters) -> Result<Built, ModelError> {
     };
     Ok(Built {
         law,
-        spring: mechanism.suspension()?,
+        shuttle: Shuttle {
+            suspension: mechanism.suspension()?,
+            m: mechanism.m,
+            c: mechanism.c,
+        },
         crank: mechanism.crank()?,
         profile,
     })
@@ -62,6 +69,9 @@ fn parse_profile(p: &Parameters) -> Result<Profile, ModelError> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Outputs {
     command: Command,
+    /// The (x [m], v [m/s]) the command was computed from: the measured inputs, or the
+    /// controller's prediction of them (see [`Controller::estimate`]).
+    state: [f64; 2],
     theta: f64,
     /// The external-reference history including the sample of this time point.
     external: ExternalReference,
@@ -90,7 +100,25 @@ pub struct Controller {
     outputs: Option<Outputs>,
     /// The last profile reference evaluated, (t [s], reference): a cache.
     reference_memo: (f64, Reference),
+    /// The experiment's relative tolerance: the predictor's.
+    tolerance: f64,
+    /// Whether an input was set at the current communication point (since the last step).
+    measured: bool,
+    /// (x [m], v [m/s]) at the current point as predicted by the controller's own plant model
+    /// from the previous point's state and the force held over the step; None before the
+    /// first step, or where the model could not follow the step.
+    predicted: Option<[f64; 2]>,
+    /// The command of the last F read at the current point: what the plant holds over the
+    /// next step.
+    held: Option<Command>,
+    /// The predictor's integrator (it keeps its step-size memory from step to step).
+    predictor: Option<TaylorOscillator>,
 }
+
+/// A step longer than this many periods of the shuttle's small vibrations is not predicted:
+/// the loop's own time constants are far shorter, so the command after it starts from the last
+/// measurement instead of integrating the model for nothing.
+const MAX_PREDICTED_PERIODS: f64 = 1e3;
 
 /// What an FMU state holds of the controller.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
@@ -102,9 +130,27 @@ pub struct ControllerSnapshot {
     h_next: f64,
     law: LawState,
     external: ExternalReference,
+    tolerance: f64,
+    measured: bool,
+    predicted: Option<[f64; 2]>,
+    held: Option<Command>,
+    /// The predictor's next integration step [s].
+    predictor_step: Option<f64>,
 }
 
 impl Controller {
+    /// The state the law acts on at the current point: the measured x and v when they were
+    /// set at this point (a master that sets inputs before it reads F, or the initialization),
+    /// else the prediction from the previous point (a master that follows FMI 2.0's order:
+    /// step, read outputs, then set inputs). A prediction beyond the controller's stiffness
+    /// model falls back to the measurement.
+    fn estimate(&self, limit: f64) -> [f64; 2] {
+        match (self.measured, self.predicted) {
+            (false, Some([x, v])) if x.abs() <= limit => [x, v],
+            _ => [self.inputs.x, self.inputs.v],
+        }
+    }
+
     fn built(&mut self) -> Result<&Built, ModelError> {
         if self.built.is_none() {
             self.built = Some(build(&self.parameters)?);
@@ -121,14 +167,15 @@ impl Controller {
         let mut external = self.external;
         let memo = self.reference_memo;
         let mut new_memo = memo;
-        let built = self.built()?;
-        let limit = built.spring.x_limit();
-        if inputs.x.abs() > limit {
+        let limit = self.built()?.shuttle.suspension.x_limit();
+        let [x, v] = self.estimate(limit);
+        if x.abs() > limit {
             return Err(ModelError(format!(
                 "input x = {:e} m is beyond the controller's stiffness model (|x| <= {limit:e} m)",
                 inputs.x
             )));
         }
+        let built = self.built()?;
         let (x_min, x_max) = built.crank.x_range();
         let command = match &built.profile {
             Some(profile) => {
@@ -142,15 +189,10 @@ impl Controller {
                         r
                     }
                 };
-                let command = built.law.command(
-                    &built.spring,
-                    &reference,
-                    &state,
-                    t,
-                    h,
-                    inputs.x,
-                    inputs.v,
-                )?;
+                let command =
+                    built
+                        .law
+                        .command(&built.shuttle.suspension, &reference, &state, t, h, x, v)?;
                 new_memo = memo.get();
                 command
             }
@@ -170,12 +212,13 @@ impl Controller {
                 };
                 built
                     .law
-                    .command(&built.spring, &reference, &state, t, h, inputs.x, inputs.v)?
+                    .command(&built.shuttle.suspension, &reference, &state, t, h, x, v)?
             }
         };
-        let theta = built.crank.theta_of_x(inputs.x.clamp(x_min, x_max))?;
+        let theta = built.crank.theta_of_x(x.clamp(x_min, x_max))?;
         let outputs = Outputs {
             command,
+            state: [x, v],
             theta,
             external,
         };
@@ -213,6 +256,11 @@ impl Model for Controller {
             external: ExternalReference::default(),
             outputs: None,
             reference_memo: (f64::NAN, Reference::default()),
+            tolerance: Self::DEFAULT_TOLERANCE,
+            measured: true,
+            predicted: None,
+            held: None,
+            predictor: None,
         }
     }
 
@@ -226,6 +274,7 @@ impl Model for Controller {
         &mut self.inputs
     }
     fn inputs_changed(&mut self) {
+        self.measured = true;
         self.outputs = None;
     }
 
@@ -262,6 +311,9 @@ impl Model for Controller {
         }
         let o = self.outputs()?;
         let c = &o.command;
+        if output == Output::F {
+            self.held = Some(o.command);
+        }
         Ok(match output {
             Output::F => c.f,
             Output::x_ref => c.reference.x,
@@ -275,8 +327,9 @@ impl Model for Controller {
         })
     }
 
-    fn enter_initialization(&mut self, _experiment: Experiment) -> Result<(), ModelError> {
+    fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
         self.t = 0.0;
+        self.tolerance = experiment.tolerance;
         self.outputs = None;
         Ok(())
     }
@@ -302,6 +355,11 @@ impl Model for Controller {
             h_next: self.h_next,
             law: self.law,
             external: self.external,
+            tolerance: self.tolerance,
+            measured: self.measured,
+            predicted: self.predicted,
+            held: self.held,
+            predictor_step: self.predictor.map(|p| p.h_next),
         }
     }
 
@@ -332,6 +390,22 @@ impl Model for Controller {
                 "FMU state holds a non-finite external reference".into(),
             ));
         }
+        if !(s.tolerance.is_finite() && s.tolerance > 0.0 && s.tolerance < 1.0) {
+            return Err(ModelError(format!(
+                "FMU state holds the tolerance {}",
+                s.tolerance
+            )));
+        }
+        if s.predicted
+            .is_some_and(|p| !p.iter().all(|x| x.is_finite()))
+            || s.held.is_some_and(|c| !c.is_finite())
+            || s.predictor_step
+                .is_some_and(|h| !(h.is_finite() && h >= 0.0))
+        {
+            return Err(ModelError(
+                "FMU state holds a non-finite prediction, held force or predictor step".into(),
+            ));
+        }
         let mut c = Controller::new();
         c.parameters = s.parameters;
         c.inputs = s.inputs;
@@ -340,9 +414,23 @@ impl Model for Controller {
         c.h_next = s.h_next;
         c.law = s.law;
         c.external = s.external;
+        c.tolerance = s.tolerance;
+        c.measured = s.measured;
+        c.predicted = s.predicted;
+        c.held = s.held;
         if s.initialized {
             // As when initialization ended: the parameters as a whole, the profile for the crank.
-            c.built = Some(build(&c.parameters)?);
+            let built = build(&c.parameters)?;
+            if let Some(h_next) = s.predictor_step {
+                let mut predictor = built.shuttle.integrator(c.tolerance);
+                predictor.h_next = h_next;
+                c.predictor = Some(predictor);
+            }
+            c.built = Some(built);
+        } else if s.predictor_step.is_some() {
+            return Err(ModelError(
+                "FMU state holds a predictor for a controller not initialized".into(),
+            ));
         }
         Ok(c)
     }
@@ -354,19 +442,45 @@ impl Model for Controller {
         _warnings: &mut Vec<String>,
     ) -> Result<(), StepError> {
         let outputs = self.outputs().map_err(|e| StepError::Refused(e.0))?;
-        let built = self
-            .built
-            .as_ref()
-            .ok_or_else(|| StepError::Error("not initialized".into()))?;
+        let Some(built) = self.built.as_ref() else {
+            return Err(StepError::Error("not initialized".into()));
+        };
+        // The force held over this step: the F a master read at this point (the last one, if
+        // it read twice), else the F it would read now.
+        let command = self.held.unwrap_or(outputs.command);
         let mut state = self.law;
         built
             .law
-            .advance(&mut state, &outputs.command, h)
+            .advance(&mut state, &command, h)
             .map_err(|e| StepError::Error(e.to_string()))?;
+        // Where the shuttle will be at the next point, for a master that reads F there before
+        // it sets the new x and v.
+        let shuttle = built.shuttle;
+        self.predicted = if h * shuttle.omega_n() <= MAX_PREDICTED_PERIODS * std::f64::consts::TAU {
+            let tolerance = self.tolerance;
+            let predictor = self
+                .predictor
+                .get_or_insert_with(|| shuttle.integrator(tolerance));
+            let [x, v] = outputs.state;
+            shuttle
+                .advance(
+                    predictor,
+                    Vector2::new(x, v),
+                    command.f,
+                    h,
+                    &mut Work::default(),
+                )
+                .ok()
+                .map(|y| [y[0], y[1]])
+        } else {
+            None
+        };
         self.law = state;
         self.external = outputs.external;
         self.t = since_start + h;
         self.h_next = h;
+        self.measured = false;
+        self.held = None;
         self.outputs = None;
         Ok(())
     }
