@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Builds both FMUs in release mode and packages them as dist/<modelIdentifier>.fmu
-# (modelDescription.xml at the root, binaries/linux64/<modelIdentifier>.so).
+# Builds the workspace and both FMUs in release mode and packages the FMUs as
+# dist/<modelIdentifier>.fmu (modelDescription.xml at the root, binaries/linux64/<modelIdentifier>.so).
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -8,6 +8,9 @@ if ! command -v cargo >/dev/null; then
   echo "build_fmu.sh: cargo not found (install Rust with rustup)" >&2
   exit 1
 fi
+# The workspace (the native master cosim-native among it), then each FMU's binary.
+cargo build --release --workspace --quiet
+
 declare -A CRATE=(
   [CompliantMechanism]=compliant_mechanism
   [FeedbackLinearizingController]=feedback_linearizing_controller

@@ -41,6 +41,10 @@ OUTPUTS: dict[str, tuple[str, ...]] = {role: tuple(CONTRACT["outputs"][role]) fo
 PLANT_OUTPUTS = OUTPUTS["plant"]
 CONTROLLER_OUTPUTS = OUTPUTS["controller"]
 
+#: How the two FMUs exchange values at a communication point (see the contract's rules).
+ORDERS: tuple[str, ...] = tuple(CONTRACT["orders"]["choices"])
+DEFAULT_ORDER: str = CONTRACT["orders"]["default"]
+
 TIME_COLUMN: str = CONTRACT["time"]["column"]
 TIME_UNIT: str = CONTRACT["time"]["unit"]
 LOG_CATEGORIES: tuple[str, ...] = tuple(CONTRACT["log_categories"])

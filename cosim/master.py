@@ -3,14 +3,19 @@
 
 The names it reads, the wiring, the experiment's rules and the summary figures are those of the
 master contract, ``cosim/contract.json`` (read by ``cosim.contract``), which the native master
-reads too. Coupling (the controller's F depends directly on its inputs x and v, the plant's
-outputs do not depend on F):
+reads too. Coupling (the controller's F depends directly on its inputs x and v when they are
+set at the same point, the plant's outputs do not depend on F):
 
     initialization mode:  plant x, v -> controller x, v;  controller F -> plant F
     each step k:          t_k = t0 + k h (steps are counted, never summed)
-                          read plant outputs at t_k, set controller x, v (and x_ref_in, v_ref_in,
+      order "standard"    (the default; FMI 2.0 section 4.2.1, as Ecos and fmpy's SSP runner do)
+                          read the plant's and the controller's outputs at t_k, set controller
+                          x, v and plant F from them, fmi2DoStep(t_k, h) on the plant, then on
+                          the controller. The controller's F at t_k then comes from its own
+                          prediction of x, v (see the README's coupling recipe).
+      order "feedthrough" read plant outputs at t_k, set controller x, v (and x_ref_in, v_ref_in,
                           a_ref_in in the external-reference mode), read controller outputs,
-                          set plant F, fmi2DoStep(t_k, h) on the plant, then on the controller.
+                          set plant F, then the two fmi2DoStep calls.
 
 Every output the contract names is recorded at every communication point t_0 .. t_N (N + 1 samples)
 in SI units. A step that returns fmi2Discard or fmi2Error ends the run cleanly: the result keeps the
@@ -433,6 +438,7 @@ def run_case(
     progress: Progress | None = None,
     reference_fn: ReferenceFn | None = None,
     echo_log: bool = False,
+    order: str | None = None,
 ) -> Result:
     """Runs the closed loop of one case and returns every signal.
 
@@ -448,9 +454,16 @@ def run_case(
     progress(k, n, t): called about every 1 % of the steps and at the end.
     reference_fn(t) -> (x_ref, v_ref, a_ref): the external reference, set as x_ref_in, v_ref_in,
         a_ref_in at every communication point (use it with the controller's `reference` = 2).
+    order: "standard" (FMI 2.0 section 4.2.1: outputs read, then inputs set, then fmi2DoStep) or
+        "feedthrough" (x, v set on the controller and F read at the same point); default: the
+        case's `order`, else the contract's default; see the contract's rules.
     """
     t_wall = time.perf_counter()
     spec = merge(load_case(case), overrides)
+    if order is None:
+        order = spec.get("order", contract.DEFAULT_ORDER)
+    if order not in contract.ORDERS:
+        raise ValueError(f"order '{order}' is none of {', '.join(contract.ORDERS)}")
     t0 = float(spec.get("start_time", contract.DEFAULT_START_TIME))
     if stop_time is None and spec.get("stop_time") is not None:
         stop_time = spec["stop_time"]
@@ -521,7 +534,7 @@ def run_case(
             if reference_fn is not None:
                 write_ref, in_ref = controller.writer(("x_ref_in", "v_ref_in", "a_ref_in"))
 
-            def exchange(k: int, t: float) -> float:
+            def feedthrough(k: int, t: float) -> float:
                 """Plant outputs -> controller -> plant F at t; records sample k; returns the
                 time spent in FMI calls."""
                 a = perf()
@@ -544,8 +557,34 @@ def run_case(
                 rec_c[k] = out_c
                 return (b - a) + (d - c)
 
-            # Initialization mode: the plant's x, v (from x0, v0) go to the controller, its F back.
-            exchange(0, t0)
+            def standard(k: int, t: float) -> float:
+                """FMI 2.0's order: both FMUs' outputs at t first, then the inputs wired from
+                them (no fmi2GetXXX after an fmi2SetXXX until the next fmi2DoStep); records
+                sample k; returns the time spent in FMI calls."""
+                a = perf()
+                read_p()
+                read_c()
+                for j, i in from_p:
+                    in_cx[j] = out_p[i]
+                for j, i in from_c:
+                    in_pf[j] = out_c[i]
+                write_cx()
+                write_pf()
+                b = perf()
+                if write_ref is not None:
+                    in_ref[0], in_ref[1], in_ref[2] = reference_fn(t)
+                c = perf()
+                if write_ref is not None:
+                    write_ref()
+                d = perf()
+                rec_p[k] = out_p
+                rec_c[k] = out_c
+                return (b - a) + (d - c)
+
+            exchange = standard if order == "standard" else feedthrough
+            # Initialization mode (where a get may follow a set): the plant's x, v (from x0, v0)
+            # go to the controller, its F back.
+            feedthrough(0, t0)
             plant.fmu.exitInitializationMode()
             controller.fmu.exitInitializationMode()
             for f in contract.FIGURES:
@@ -760,6 +799,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="stop time [s] (default: the case's, else the controller FMU's profile_duration)")
     ap.add_argument("--set", action="append", default=[], type=_parse_assignment, metavar="FMU.NAME=VALUE",
                     help="override a parameter, e.g. --set controller.Ki=0 (repeatable)")
+    ap.add_argument("--order", choices=contract.ORDERS, default=None,
+                    help="exchange at a communication point: standard (FMI 2.0: step, read outputs, set "
+                         "inputs; the default) or feedthrough (set x, v, then read F at the same point)")
     ap.add_argument("--log", action="store_true", help="echo the FMUs' log lines")
     args = ap.parse_args(argv)
 
@@ -777,7 +819,8 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         r = run_case(args.case, args.plant, args.controller, overrides=overrides or None,
-                     step_size=args.step_size, stop_time=args.stop_time, progress=progress, echo_log=args.log)
+                     step_size=args.step_size, stop_time=args.stop_time, progress=progress, echo_log=args.log,
+                     order=args.order)
     except (ValueError, KeyError, TypeError) as e:  # a case that does not fit the FMUs or the contract
         print(f"{ap.prog}: {e.args[0] if e.args else e}", file=sys.stderr)
         return 2

@@ -249,20 +249,26 @@ def test_force_limits_are_respected(plant_fmu, controller_fmu):
     assert np.max(r.plant["x"]) < 0.9 * PEAK["case1"]
 
 
-def test_external_reference_is_tracked(plant_fmu, controller_fmu):
+@pytest.mark.parametrize("order", ["feedthrough", "standard"])
+def test_external_reference_is_tracked(plant_fmu, controller_fmu, order):
     """reference = 2: the test's own x_ref(t) = A (1 − cos ωt)/2, A = 20 µm, ω = 2π·20 kHz, with
     its exact v_ref and a_ref, set as x_ref_in, v_ref_in, a_ref_in every step. After 5 µs the
-    error is < 1e-4 A (measured 7.5e-6 A, 0.15 nm; without compensation 3.0e-3 A)."""
+    error is < 1e-4 A (measured 7.5e-6 A, 0.15 nm; without compensation 3.0e-3 A). In the
+    feedthrough order the controller echoes the reference it was given at the same point; in
+    FMI 2.0's order it reads out before the new sample arrives and extrapolates the last one."""
     amp, w = 20e-6, 2 * math.pi * 20e3
 
     def reference(t: float):
         return amp * (1 - math.cos(w * t)) / 2, amp * w * math.sin(w * t) / 2, amp * w * w * math.cos(w * t) / 2
 
     r = run(plant_fmu, controller_fmu, "case1", overrides={"controller": {"reference": "external"}},
-            stop_time=100e-6, reference_fn=reference)
+            stop_time=100e-6, reference_fn=reference, order=order)
     c = r.controller
     xr = np.array([reference(t)[0] for t in r.time])
-    assert np.array_equal(c["x_ref"], xr)  # the controller echoes the reference it was given
+    if order == "feedthrough":
+        assert np.array_equal(c["x_ref"], xr)
+    else:
+        np.testing.assert_allclose(c["x_ref"], xr, rtol=0, atol=1e-6 * amp)
     late = r.time >= 5e-6
     err = float(np.max(np.abs(c["e_x"][late])))
     assert err < 1e-4 * amp, f"max |e_x| = {err / amp:.2e} A"

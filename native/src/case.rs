@@ -69,6 +69,8 @@ pub struct Case {
     pub stop_time: Option<f64>,
     /// Tolerance passed to `fmi2SetupExperiment`; `None`: the FMU's own default.
     pub tolerance: Option<f64>,
+    /// The exchange order at a communication point (the contract's `orders`).
+    pub order: String,
 }
 
 impl Default for Case {
@@ -81,6 +83,7 @@ impl Default for Case {
             start_time: crate::contract::contract().default_start_time,
             stop_time: None,
             tolerance: None,
+            order: crate::contract::contract().default_order.clone(),
         }
     }
 }
@@ -135,7 +138,22 @@ impl Case {
                 .unwrap_or(crate::contract::contract().default_start_time),
             stop_time: number(&obj, "stop_time")?,
             tolerance: number(&obj, "tolerance")?,
+            order: match obj.get("order") {
+                None | Some(Value::Null) => crate::contract::contract().default_order.clone(),
+                Some(Value::String(o)) => Self::check_order(o)?,
+                Some(v) => return Err(format!("case: 'order' must be a text, got {v}")),
+            },
         })
+    }
+
+    /// `order` if the contract offers it.
+    pub fn check_order(order: &str) -> Result<String, String> {
+        let orders = &crate::contract::contract().orders;
+        if orders.iter().any(|o| o == order) {
+            Ok(order.to_string())
+        } else {
+            Err(format!("order '{order}' is none of {}", orders.join(", ")))
+        }
     }
 
     /// Applies one override (a name already set keeps its place, a new one goes last).

@@ -96,6 +96,9 @@ impl Figure {
 /// The contract.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contract {
+    /// The exchange orders a master offers, and the default.
+    pub orders: Vec<String>,
+    pub default_order: String,
     pub plant_outputs: Vec<String>,
     pub controller_outputs: Vec<String>,
     pub wiring: Vec<Link>,
@@ -217,7 +220,10 @@ impl Contract {
                 .iter()
                 .map(figure)
                 .collect::<Result<Vec<_>, String>>()?;
+            let orders = object(root, "orders")?;
             let c = Contract {
+                orders: texts(orders, "choices")?,
+                default_order: text(orders, "default")?,
                 plant_outputs: texts(outputs, "plant")?,
                 controller_outputs: texts(outputs, "controller")?,
                 wiring,
@@ -238,8 +244,15 @@ impl Contract {
         inner().map_err(|e| format!("cosim/contract.json: {e}"))
     }
 
-    /// Every wired output and every figure's signal must be a recorded output.
+    /// Every wired output and every figure's signal must be a recorded output; the default
+    /// order one of the orders.
     fn check(&self) -> Result<(), String> {
+        if !self.orders.contains(&self.default_order) {
+            return Err(format!(
+                "the default order '{}' is not among {:?}",
+                self.default_order, self.orders
+            ));
+        }
         for l in &self.wiring {
             if l.from.role == l.to.role {
                 return Err(format!("{} -> {} wires an FMU to itself", l.from, l.to));

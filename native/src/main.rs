@@ -29,6 +29,9 @@ options:
                          the controller FMU's profile_duration)
   --tolerance TOL        tolerance for fmi2SetupExperiment (default: the case's, else the
                          FMU's own)
+  --order ORDER          exchange at a communication point: standard (FMI 2.0: step, read
+                         outputs, set inputs; the default) or feedthrough (set x, v, then
+                         read F at the same point)
   --log                  echo the FMUs' log lines to stderr
   -h, --help             this text
 
@@ -43,6 +46,7 @@ struct Options {
     step_size: Option<f64>,
     stop_time: Option<f64>,
     tolerance: Option<f64>,
+    order: Option<String>,
     log: bool,
 }
 
@@ -72,6 +76,7 @@ fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
         step_size: None,
         stop_time: None,
         tolerance: None,
+        order: None,
         log: false,
     };
     while let Some(arg) = p.next().map_err(|e| e.to_string())? {
@@ -95,6 +100,10 @@ fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
             Long("step-size") => o.step_size = Some(number(&mut p, "--step-size")?),
             Long("stop-time") => o.stop_time = Some(number(&mut p, "--stop-time")?),
             Long("tolerance") => o.tolerance = Some(number(&mut p, "--tolerance")?),
+            Long("order") => {
+                let order = text(&mut p, "--order", "--order needs standard or feedthrough")?;
+                o.order = Some(Case::check_order(&order).map_err(|e| format!("--order: {e}"))?);
+            }
             Long("log") => o.log = true,
             Short(c) => return Err(format!("unknown option -{c}")),
             Long(f) => return Err(format!("unknown option --{f}")),
@@ -124,6 +133,9 @@ fn run(o: &Options) -> Result<bool, String> {
     }
     if o.stop_time.is_some() {
         case.stop_time = o.stop_time;
+    }
+    if let Some(order) = &o.order {
+        case.order = order.clone();
     }
     if o.tolerance.is_some() {
         case.tolerance = o.tolerance;

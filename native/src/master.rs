@@ -141,6 +141,43 @@ impl Wiring {
     /// Plant outputs → controller → plant inputs at one communication point, the sample into
     /// `row` (the plant's outputs, then the controller's).
     #[inline]
+    /// FMI 2.0's order (section 4.2.1): both FMUs' outputs first, then the inputs wired from
+    /// them, so no fmi2GetXXX follows an fmi2SetXXX before the next fmi2DoStep.
+    fn exchange_standard(
+        &mut self,
+        plant: &mut Slave,
+        controller: &mut Slave,
+        row: &mut [f64],
+    ) -> Result<(), CallFailure> {
+        let (p, c) = row.split_at_mut(self.plant_out.len());
+        plant.get_reals(&self.plant_out, p)?;
+        controller.get_reals(&self.controller_out, c)?;
+        for (v, &i) in self.controller_values.iter_mut().zip(&self.controller_from) {
+            *v = p[i];
+        }
+        for (v, &i) in self.plant_values.iter_mut().zip(&self.plant_from) {
+            *v = c[i];
+        }
+        controller.set_reals(&self.controller_in, &self.controller_values)?;
+        plant.set_reals(&self.plant_in, &self.plant_values)
+    }
+
+    /// The exchange of `order` (see the contract's rules).
+    fn exchange_in(
+        &mut self,
+        order: &str,
+        plant: &mut Slave,
+        controller: &mut Slave,
+        row: &mut [f64],
+    ) -> Result<(), CallFailure> {
+        match order {
+            "feedthrough" => self.exchange(plant, controller, row),
+            _ => self.exchange_standard(plant, controller, row),
+        }
+    }
+
+    /// Plant outputs -> controller inputs, then controller outputs -> plant inputs: a get after
+    /// a set at the same point (initialization mode, and the feedthrough order).
     fn exchange(
         &mut self,
         plant: &mut Slave,
@@ -314,7 +351,9 @@ fn run_timed(
         loop_start = Instant::now();
         for k in 0..n {
             let t = t0 + k as f64 * h;
-            record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
+            record.push_with(|row| {
+                wiring.exchange_in(&case.order, &mut plant, &mut controller, row)
+            })?;
             let warned_p = plant
                 .do_step(t, h)
                 .map_err(|f| Stop::Step(f, Role::Plant))?;
@@ -324,7 +363,8 @@ fn run_timed(
             record.warnings += usize::from(warned_p || warned_c);
             done = k + 1;
         }
-        record.push_with(|row| wiring.exchange(&mut plant, &mut controller, row))?;
+        record
+            .push_with(|row| wiring.exchange_in(&case.order, &mut plant, &mut controller, row))?;
         plant.terminate()?;
         controller.terminate()?;
         Ok(())

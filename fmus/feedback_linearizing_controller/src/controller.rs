@@ -104,6 +104,9 @@ pub struct Controller {
     tolerance: f64,
     /// Whether an input was set at the current communication point (since the last step).
     measured: bool,
+    /// The step just taken, to predict from; taken up when a prediction is first needed
+    /// (a master that sets x and v before it reads never pays for one).
+    pending: Option<Pending>,
     /// (x [m], v [m/s]) at the current point as predicted by the controller's own plant model
     /// from the previous point's state and the force held over the step; None before the
     /// first step, or where the model could not follow the step.
@@ -113,6 +116,17 @@ pub struct Controller {
     held: Option<Command>,
     /// The predictor's integrator (it keeps its step-size memory from step to step).
     predictor: Option<TaylorOscillator>,
+}
+
+/// What a prediction over the last step starts from.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+struct Pending {
+    /// (x [m], v [m/s]) the law acted on at the previous point.
+    state: [f64; 2],
+    /// The force held over the step [N].
+    f: f64,
+    /// The step [s].
+    h: f64,
 }
 
 /// A step longer than this many periods of the shuttle's small vibrations is not predicted:
@@ -132,6 +146,7 @@ pub struct ControllerSnapshot {
     external: ExternalReference,
     tolerance: f64,
     measured: bool,
+    pending: Option<Pending>,
     predicted: Option<[f64; 2]>,
     held: Option<Command>,
     /// The predictor's next integration step [s].
@@ -144,11 +159,38 @@ impl Controller {
     /// else the prediction from the previous point (a master that follows FMI 2.0's order:
     /// step, read outputs, then set inputs). A prediction beyond the controller's stiffness
     /// model falls back to the measurement.
-    fn estimate(&self, limit: f64) -> [f64; 2] {
-        match (self.measured, self.predicted) {
-            (false, Some([x, v])) if x.abs() <= limit => [x, v],
-            _ => [self.inputs.x, self.inputs.v],
+    fn estimate(&mut self, limit: f64) -> [f64; 2] {
+        if !self.measured {
+            if let Some(p) = self.pending.take() {
+                self.predicted = self.predict(p);
+            }
+            if let Some([x, v]) = self.predicted
+                && x.abs() <= limit
+            {
+                return [x, v];
+            }
         }
+        [self.inputs.x, self.inputs.v]
+    }
+
+    /// (x, v) after the step `p`, by the controller's plant model and the plant's integrator.
+    fn predict(&mut self, p: Pending) -> Option<[f64; 2]> {
+        let shuttle = self.built.as_ref()?.shuttle;
+        let tolerance = self.tolerance;
+        let predictor = self
+            .predictor
+            .get_or_insert_with(|| shuttle.integrator(tolerance));
+        let [x, v] = p.state;
+        let y = shuttle
+            .advance(
+                predictor,
+                Vector2::new(x, v),
+                p.f,
+                p.h,
+                &mut Work::default(),
+            )
+            .ok()?;
+        Some([y[0], y[1]])
     }
 
     fn built(&mut self) -> Result<&Built, ModelError> {
@@ -163,7 +205,8 @@ impl Controller {
         if let Some(o) = self.outputs {
             return Ok(o);
         }
-        let (t, h, inputs, state) = (self.t, self.h_next, self.inputs, self.law);
+        let (t, h, inputs, state, measured) =
+            (self.t, self.h_next, self.inputs, self.law, self.measured);
         let mut external = self.external;
         let memo = self.reference_memo;
         let mut new_memo = memo;
@@ -197,17 +240,24 @@ impl Controller {
                 command
             }
             None => {
-                let mut r = Reference {
-                    x: inputs.x_ref_in,
-                    v: inputs.v_ref_in,
-                    a: inputs.a_ref_in,
-                    theta: 0.0,
-                };
-                r.theta = built.crank.theta_of_x(r.x.clamp(x_min, x_max))?;
-                external.update(t, r);
+                // A sample set at this point joins the history; one from the previous point
+                // (read out before the master sets the new one, FMI 2.0's order) is already in
+                // it, and the history's extrapolation stands for this point.
+                if measured {
+                    let r = Reference {
+                        x: inputs.x_ref_in,
+                        v: inputs.v_ref_in,
+                        a: inputs.a_ref_in,
+                        theta: 0.0,
+                    };
+                    external.update(t, r);
+                }
+                let theta = built
+                    .crank
+                    .theta_of_x(external.at(t).x.clamp(x_min, x_max))?;
                 let reference = |s: f64| {
                     let mut at = external.at(s);
-                    at.theta = r.theta;
+                    at.theta = theta;
                     at
                 };
                 built
@@ -258,6 +308,7 @@ impl Model for Controller {
             reference_memo: (f64::NAN, Reference::default()),
             tolerance: Self::DEFAULT_TOLERANCE,
             measured: true,
+            pending: None,
             predicted: None,
             held: None,
             predictor: None,
@@ -357,6 +408,7 @@ impl Model for Controller {
             external: self.external,
             tolerance: self.tolerance,
             measured: self.measured,
+            pending: self.pending,
             predicted: self.predicted,
             held: self.held,
             predictor_step: self.predictor.map(|p| p.h_next),
@@ -396,14 +448,18 @@ impl Model for Controller {
                 s.tolerance
             )));
         }
+        let pending_finite = |p: &Pending| {
+            p.state.iter().all(|x| x.is_finite()) && p.f.is_finite() && p.h.is_finite() && p.h > 0.0
+        };
         if s.predicted
             .is_some_and(|p| !p.iter().all(|x| x.is_finite()))
+            || s.pending.is_some_and(|p| !pending_finite(&p))
             || s.held.is_some_and(|c| !c.is_finite())
             || s.predictor_step
                 .is_some_and(|h| !(h.is_finite() && h >= 0.0))
         {
             return Err(ModelError(
-                "FMU state holds a non-finite prediction, held force or predictor step".into(),
+                "FMU state holds a non-finite prediction, step to predict, held force or predictor step".into(),
             ));
         }
         let mut c = Controller::new();
@@ -416,6 +472,7 @@ impl Model for Controller {
         c.external = s.external;
         c.tolerance = s.tolerance;
         c.measured = s.measured;
+        c.pending = s.pending;
         c.predicted = s.predicted;
         c.held = s.held;
         if s.initialized {
@@ -454,27 +511,14 @@ impl Model for Controller {
             .advance(&mut state, &command, h)
             .map_err(|e| StepError::Error(e.to_string()))?;
         // Where the shuttle will be at the next point, for a master that reads F there before
-        // it sets the new x and v.
-        let shuttle = built.shuttle;
-        self.predicted = if h * shuttle.omega_n() <= MAX_PREDICTED_PERIODS * std::f64::consts::TAU {
-            let tolerance = self.tolerance;
-            let predictor = self
-                .predictor
-                .get_or_insert_with(|| shuttle.integrator(tolerance));
-            let [x, v] = outputs.state;
-            shuttle
-                .advance(
-                    predictor,
-                    Vector2::new(x, v),
-                    command.f,
-                    h,
-                    &mut Work::default(),
-                )
-                .ok()
-                .map(|y| [y[0], y[1]])
-        } else {
-            None
-        };
+        // it sets the new x and v: predicted when first needed.
+        let periods = h * built.shuttle.omega_n() / std::f64::consts::TAU;
+        self.pending = (periods <= MAX_PREDICTED_PERIODS).then_some(Pending {
+            state: outputs.state,
+            f: command.f,
+            h,
+        });
+        self.predicted = None;
         self.law = state;
         self.external = outputs.external;
         self.t = since_start + h;

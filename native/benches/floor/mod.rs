@@ -115,6 +115,31 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
         }
         Ok::<_, ModelError>(())
     };
+    // FMI 2.0's order after initialization, as the native master's default: both models'
+    // outputs, then the inputs wired from them.
+    let standard = |plant: &mut Plant, controller: &mut Controller, row: &mut [f64]| {
+        let (p, c) = row.split_at_mut(plant_out.len());
+        for (value, &vr) in p.iter_mut().zip(&plant_out) {
+            *value = plant.get_real(vr)?;
+        }
+        for (value, &vr) in c.iter_mut().zip(&controller_out) {
+            *value = controller.get_real(vr)?;
+        }
+        for (&vr, &i) in controller_in.iter().zip(&controller_from) {
+            controller.set_real(vr, p[i])?;
+        }
+        for (&vr, &i) in plant_in.iter().zip(&plant_from) {
+            plant.set_real(vr, c[i])?;
+        }
+        Ok::<_, ModelError>(())
+    };
+    let exchange_in = |plant: &mut Plant, controller: &mut Controller, row: &mut [f64]| {
+        if case.order == "feedthrough" {
+            exchange(plant, controller, row)
+        } else {
+            standard(plant, controller, row)
+        }
+    };
     let mut scratch = vec![0.0; c.width()];
     exchange(&mut plant, &mut controller, &mut scratch).map_err(fail)?;
     plant.exit_initialization().map_err(fail)?;
@@ -126,24 +151,25 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     let mut warnings = Vec::new();
     let step_failed = |e: StepError| format!("{e:?}");
     let loop_start = Instant::now();
-    for k in 0..n {
-        let t = t0 + k as f64 * h;
+    // The models step by the time since the start, which the FMI layer counts as the sum of
+    // the steps taken.
+    let mut since_start = 0.0;
+    for _ in 0..n {
         record
-            .push_with(|row| exchange(&mut plant, &mut controller, row))
+            .push_with(|row| exchange_in(&mut plant, &mut controller, row))
             .map_err(fail)?;
         warnings.clear();
-        // The models step by the time since the start, as the FMI layer counts it.
-        let since_start = t - t0;
         plant
             .do_step(since_start, h, &mut warnings)
             .map_err(step_failed)?;
         controller
             .do_step(since_start, h, &mut warnings)
             .map_err(step_failed)?;
+        since_start += h;
         record.warnings += usize::from(!warnings.is_empty());
     }
     record
-        .push_with(|row| exchange(&mut plant, &mut controller, row))
+        .push_with(|row| exchange_in(&mut plant, &mut controller, row))
         .map_err(fail)?;
     record.loop_time = loop_start.elapsed().as_secs_f64();
     record.steps = n;
