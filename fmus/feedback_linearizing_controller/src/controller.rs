@@ -77,14 +77,27 @@ struct Outputs {
     external: ExternalReference,
 }
 
-/// The FeedbackLinearizingController model.
+/// The FeedbackLinearizingController model: its state, and what is derived from it.
 #[derive(Debug, Clone)]
 pub struct Controller {
-    parameters: Parameters,
-    inputs: Inputs,
+    state: ControllerState,
     /// Built from the parameters when first needed (in initialization mode, the outputs follow
     /// the parameters as they are set).
     built: Option<Built>,
+    /// Outputs for the current inputs (None: to be computed).
+    outputs: Option<Outputs>,
+    /// The last profile reference evaluated, (t [s], reference): a cache.
+    reference_memo: (f64, Reference),
+    /// The predictor's integrator (it keeps its step-size memory from step to step; its next
+    /// step is saved in the state).
+    predictor: Option<TaylorOscillator>,
+}
+
+/// Everything the controller carries from one call to the next: what an FMU state holds.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct ControllerState {
+    parameters: Parameters,
+    inputs: Inputs,
     /// Whether initialization has ended.
     initialized: bool,
     /// Time [s] of the current communication point since the experiment's start time (the
@@ -96,10 +109,6 @@ pub struct Controller {
     law: LawState,
     /// External-reference history up to the previous communication point.
     external: ExternalReference,
-    /// Outputs for the current inputs (None: to be computed).
-    outputs: Option<Outputs>,
-    /// The last profile reference evaluated, (t [s], reference): a cache.
-    reference_memo: (f64, Reference),
     /// The experiment's relative tolerance: the predictor's.
     tolerance: f64,
     /// Whether an input was set at the current communication point (since the last step).
@@ -114,8 +123,8 @@ pub struct Controller {
     /// The command of the last F read at the current point: what the plant holds over the
     /// next step.
     held: Option<Command>,
-    /// The predictor's integrator (it keeps its step-size memory from step to step).
-    predictor: Option<TaylorOscillator>,
+    /// The predictor's next integration step [s], once it has one.
+    predictor_step: Option<f64>,
 }
 
 /// What a prediction over the last step starts from.
@@ -134,49 +143,41 @@ struct Pending {
 /// measurement instead of integrating the model for nothing.
 const MAX_PREDICTED_PERIODS: f64 = 1e3;
 
-/// What an FMU state holds of the controller.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct ControllerSnapshot {
-    parameters: Parameters,
-    inputs: Inputs,
-    initialized: bool,
-    t: f64,
-    h_next: f64,
-    law: LawState,
-    external: ExternalReference,
-    tolerance: f64,
-    measured: bool,
-    pending: Option<Pending>,
-    predicted: Option<[f64; 2]>,
-    held: Option<Command>,
-    /// The predictor's next integration step [s].
-    predictor_step: Option<f64>,
-}
-
 impl Controller {
+    /// A controller in `state`, with nothing derived from it yet.
+    fn from_state(state: ControllerState) -> Self {
+        Controller {
+            state,
+            built: None,
+            outputs: None,
+            reference_memo: (f64::NAN, Reference::default()),
+            predictor: None,
+        }
+    }
+
     /// The state the law acts on at the current point: the measured x and v when they were
     /// set at this point (a master that sets inputs before it reads F, or the initialization),
     /// else the prediction from the previous point (a master that follows FMI 2.0's order:
     /// step, read outputs, then set inputs). A prediction beyond the controller's stiffness
     /// model falls back to the measurement.
     fn estimate(&mut self, limit: f64) -> [f64; 2] {
-        if !self.measured {
-            if let Some(p) = self.pending.take() {
-                self.predicted = self.predict(p);
+        if !self.state.measured {
+            if let Some(p) = self.state.pending.take() {
+                self.state.predicted = self.predict(p);
             }
-            if let Some([x, v]) = self.predicted
+            if let Some([x, v]) = self.state.predicted
                 && x.abs() <= limit
             {
                 return [x, v];
             }
         }
-        [self.inputs.x, self.inputs.v]
+        [self.state.inputs.x, self.state.inputs.v]
     }
 
     /// (x, v) after the step `p`, by the controller's plant model and the plant's integrator.
     fn predict(&mut self, p: Pending) -> Option<[f64; 2]> {
         let shuttle = self.built.as_ref()?.shuttle;
-        let tolerance = self.tolerance;
+        let tolerance = self.state.tolerance;
         let predictor = self
             .predictor
             .get_or_insert_with(|| shuttle.integrator(tolerance));
@@ -195,7 +196,7 @@ impl Controller {
 
     fn built(&mut self) -> Result<&Built, ModelError> {
         if self.built.is_none() {
-            self.built = Some(build(&self.parameters)?);
+            self.built = Some(build(&self.state.parameters)?);
         }
         Ok(self.built.as_ref().expect("just built"))
     }
@@ -205,9 +206,14 @@ impl Controller {
         if let Some(o) = self.outputs {
             return Ok(o);
         }
-        let (t, h, inputs, state, measured) =
-            (self.t, self.h_next, self.inputs, self.law, self.measured);
-        let mut external = self.external;
+        let (t, h, inputs, state, measured) = (
+            self.state.t,
+            self.state.h_next,
+            self.state.inputs,
+            self.state.law,
+            self.state.measured,
+        );
+        let mut external = self.state.external;
         let memo = self.reference_memo;
         let mut new_memo = memo;
         let limit = self.built()?.shuttle.suspension.x_limit();
@@ -291,41 +297,38 @@ impl Model for Controller {
     fmi2_slave::model_interface!(interface);
     type Parameters = Parameters;
     type Inputs = Inputs;
-    type Snapshot = ControllerSnapshot;
+    type Snapshot = ControllerState;
 
     fn new() -> Self {
         let parameters = Parameters::default();
-        Controller {
+        Controller::from_state(ControllerState {
             h_next: parameters.T_s,
             parameters,
             inputs: Inputs::default(),
-            built: None,
             initialized: false,
             t: 0.0,
             law: LawState::default(),
             external: ExternalReference::default(),
-            outputs: None,
-            reference_memo: (f64::NAN, Reference::default()),
             tolerance: Self::DEFAULT_TOLERANCE,
             measured: true,
             pending: None,
             predicted: None,
             held: None,
-            predictor: None,
-        }
+            predictor_step: None,
+        })
     }
 
     fn parameters(&self) -> &Parameters {
-        &self.parameters
+        &self.state.parameters
     }
     fn inputs(&self) -> &Inputs {
-        &self.inputs
+        &self.state.inputs
     }
     fn inputs_mut(&mut self) -> &mut Inputs {
-        &mut self.inputs
+        &mut self.state.inputs
     }
     fn inputs_changed(&mut self) {
-        self.measured = true;
+        self.state.measured = true;
         self.outputs = None;
     }
 
@@ -342,8 +345,8 @@ impl Model for Controller {
 
     fn set_parameters(&mut self, parameters: Parameters) {
         // Until the first step the compensation assumes a step of T_s.
-        self.h_next = parameters.T_s;
-        self.parameters = parameters;
+        self.state.h_next = parameters.T_s;
+        self.state.parameters = parameters;
         self.built = None;
         self.outputs = None;
     }
@@ -363,7 +366,7 @@ impl Model for Controller {
         let o = self.outputs()?;
         let c = &o.command;
         if output == Output::F {
-            self.held = Some(o.command);
+            self.state.held = Some(o.command);
         }
         Ok(match output {
             Output::F => c.f,
@@ -379,43 +382,31 @@ impl Model for Controller {
     }
 
     fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
-        self.t = 0.0;
-        self.tolerance = experiment.tolerance;
+        self.state.t = 0.0;
+        self.state.tolerance = experiment.tolerance;
         self.outputs = None;
         Ok(())
     }
 
     fn exit_initialization(&mut self) -> Result<(), ModelError> {
-        self.built = Some(build(&self.parameters)?);
+        self.built = Some(build(&self.state.parameters)?);
         self.outputs = None;
         self.outputs()?;
-        self.initialized = true;
+        self.state.initialized = true;
         Ok(())
     }
 
     fn initialized(&self) -> bool {
-        self.initialized
+        self.state.initialized
     }
 
-    fn snapshot(&self) -> ControllerSnapshot {
-        ControllerSnapshot {
-            parameters: self.parameters.clone(),
-            inputs: self.inputs,
-            initialized: self.initialized,
-            t: self.t,
-            h_next: self.h_next,
-            law: self.law,
-            external: self.external,
-            tolerance: self.tolerance,
-            measured: self.measured,
-            pending: self.pending,
-            predicted: self.predicted,
-            held: self.held,
-            predictor_step: self.predictor.map(|p| p.h_next),
-        }
+    fn snapshot(&self) -> ControllerState {
+        let mut state = self.state.clone();
+        state.predictor_step = self.predictor.map(|p| p.h_next);
+        state
     }
 
-    fn restore(s: ControllerSnapshot) -> Result<Self, ModelError> {
+    fn restore(s: ControllerState) -> Result<Self, ModelError> {
         Self::check_fields(&s.parameters)?;
         let i = &s.inputs;
         let numbers = [
@@ -462,32 +453,21 @@ impl Model for Controller {
                 "FMU state holds a non-finite prediction, step to predict, held force or predictor step".into(),
             ));
         }
-        let mut c = Controller::new();
-        c.parameters = s.parameters;
-        c.inputs = s.inputs;
-        c.initialized = s.initialized;
-        c.t = s.t;
-        c.h_next = s.h_next;
-        c.law = s.law;
-        c.external = s.external;
-        c.tolerance = s.tolerance;
-        c.measured = s.measured;
-        c.pending = s.pending;
-        c.predicted = s.predicted;
-        c.held = s.held;
-        if s.initialized {
+        if !s.initialized && s.predictor_step.is_some() {
+            return Err(ModelError(
+                "FMU state holds a predictor for a controller not initialized".into(),
+            ));
+        }
+        let mut c = Controller::from_state(s);
+        if c.state.initialized {
             // As when initialization ended: the parameters as a whole, the profile for the crank.
-            let built = build(&c.parameters)?;
-            if let Some(h_next) = s.predictor_step {
-                let mut predictor = built.shuttle.integrator(c.tolerance);
+            let built = build(&c.state.parameters)?;
+            if let Some(h_next) = c.state.predictor_step {
+                let mut predictor = built.shuttle.integrator(c.state.tolerance);
                 predictor.h_next = h_next;
                 c.predictor = Some(predictor);
             }
             c.built = Some(built);
-        } else if s.predictor_step.is_some() {
-            return Err(ModelError(
-                "FMU state holds a predictor for a controller not initialized".into(),
-            ));
         }
         Ok(c)
     }
@@ -504,8 +484,8 @@ impl Model for Controller {
         };
         // The force held over this step: the F a master read at this point (the last one, if
         // it read twice), else the F it would read now.
-        let command = self.held.unwrap_or(outputs.command);
-        let mut state = self.law;
+        let command = self.state.held.unwrap_or(outputs.command);
+        let mut state = self.state.law;
         built
             .law
             .advance(&mut state, &command, h)
@@ -513,18 +493,18 @@ impl Model for Controller {
         // Where the shuttle will be at the next point, for a master that reads F there before
         // it sets the new x and v: predicted when first needed.
         let periods = h * built.shuttle.omega_n() / std::f64::consts::TAU;
-        self.pending = (periods <= MAX_PREDICTED_PERIODS).then_some(Pending {
+        self.state.pending = (periods <= MAX_PREDICTED_PERIODS).then_some(Pending {
             state: outputs.state,
             f: command.f,
             h,
         });
-        self.predicted = None;
-        self.law = state;
-        self.external = outputs.external;
-        self.t = since_start + h;
-        self.h_next = h;
-        self.measured = false;
-        self.held = None;
+        self.state.predicted = None;
+        self.state.law = state;
+        self.state.external = outputs.external;
+        self.state.t = since_start + h;
+        self.state.h_next = h;
+        self.state.measured = false;
+        self.state.held = None;
         self.outputs = None;
         Ok(())
     }

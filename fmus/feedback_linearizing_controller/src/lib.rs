@@ -10,7 +10,7 @@ pub mod interface {
 
 mod controller;
 
-pub use controller::{Controller, ControllerSnapshot};
+pub use controller::{Controller, ControllerState};
 
 #[cfg(fmi2_exports)]
 fmi2_slave::export_fmi2!(Controller);
