@@ -338,21 +338,34 @@ pub fn get_strings<M: Model>(
     }
 }
 
-/// `fmi2SetString` from the master's C strings (which the FMI contract makes NUL-terminated).
-pub fn set_strings<M: Model>(
-    inst: &mut Instance<M>,
-    vr: &[fmi2ValueReference],
-    values: &[fmi2String],
-) -> Status {
-    let mut texts = Vec::with_capacity(values.len());
-    for &p in values {
-        // SAFETY: the master passes NULL or NUL-terminated strings (FMI 2.0 §2.1.7).
-        match unsafe { text(p) } {
-            Some(s) => texts.push(s),
-            None => return inst.error("fmi2SetString: a value is NULL or not UTF-8"),
-        }
+/// `fmi2SetString`: the master's C strings are read here, where the pointers are.
+///
+/// # Safety
+/// FMI pointer contract: `vr` and `value` NULL or `n` elements long, each value NULL or a
+/// NUL-terminated string (FMI 2.0 §2.1.7).
+pub unsafe fn set_strings<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    let f = "fmi2SetString";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let (Some(vr), Some(ptrs)) = (slice(vr, n), slice(value, n)) else {
+                return null_argument(inst, f, "vr or value");
+            };
+            let mut texts = Vec::with_capacity(n);
+            for &p in ptrs {
+                match text(p) {
+                    Some(s) => texts.push(s),
+                    None => return inst.error(&format!("{f}: a value is NULL or not UTF-8")),
+                }
+            }
+            inst.set_string(vr, &texts)
+        })
     }
-    inst.set_string(vr, &texts)
 }
 
 /// # Safety
@@ -736,7 +749,18 @@ macro_rules! export_fmi2 {
             $crate::export_fmi2!(@values fmi2GetBoolean, fmi2GetBooleanTYPE, get_values, *mut fmi2Boolean, abi::get_booleans::<M>);
             $crate::export_fmi2!(@values fmi2SetBoolean, fmi2SetBooleanTYPE, set_values, *const fmi2Boolean, abi::set_booleans::<M>);
             $crate::export_fmi2!(@values fmi2GetString, fmi2GetStringTYPE, get_values, *mut fmi2String, abi::get_strings::<M>);
-            $crate::export_fmi2!(@values fmi2SetString, fmi2SetStringTYPE, set_values, *const fmi2String, abi::set_strings::<M>);
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                value: *const fmi2String,
+            ) -> fmi2Status {
+                unsafe { abi::set_strings::<M>(c, vr, n, value) }
+            }
+            const _: fmi2SetStringTYPE = Some(fmi2SetString);
 
             /// # Safety
             /// FMI 2.0 contract.
