@@ -57,6 +57,11 @@ pub fn withdraw(address: usize, model: TypeId, kind: Handle) -> bool {
         return false;
     }
     map.remove(&address);
+    if map.is_empty() {
+        // Give the table's memory back once nothing is live, so a library the master unloads
+        // after freeing everything leaves no allocation behind.
+        *map = HashMap::new();
+    }
     WITHDRAWN.fetch_add(1, Ordering::AcqRel);
     true
 }
