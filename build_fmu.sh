@@ -38,3 +38,6 @@ PY
   rm -rf "$stage"
   echo "built $(pwd)/dist/$model.fmu"
 done
+
+# The closed loop as an SSP 1.0 package: dist/ClosedLoop.ssp (both FMUs, one parameter set per case).
+python3 scripts/build_ssp.py
