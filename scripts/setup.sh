@@ -12,6 +12,8 @@ fi
 
 # libclang-dev: bindgen in the fmi crate; valgrind: the memory check; g++: libFuzzer (fuzz/).
 DEBIAN_PACKAGES=(libclang-dev valgrind g++)
+# libtbb12: the Ecos co-simulation engine (PyPI ecospy) links it; tests/test_ecos.py runs the SSP in Ecos.
+DEBIAN_PACKAGES+=(libtbb12)
 missing=()
 for pkg in "${DEBIAN_PACKAGES[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
