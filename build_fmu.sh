@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
 # Builds both FMUs in release mode and packages them as dist/<modelIdentifier>.fmu
-# (modelDescription.xml at the root, binaries/linux64/<modelIdentifier>.so).
+# (modelDescription.xml at the root, binaries/linux64/<modelIdentifier>.so, glibc 2.17 baseline).
+# The work is done by scripts/build_fmu.py, which runs the same way on Windows and macOS (see the
+# README's Platforms section); arguments are passed on (e.g. --linker system, or one model).
+# On Linux the baseline needs zig and cargo-zigbuild from .venv: scripts/setup.sh installs them
+# (and the Debian packages) when they are missing.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -8,30 +12,10 @@ if ! command -v cargo >/dev/null; then
   echo "build_fmu.sh: cargo not found (install Rust with rustup)" >&2
   exit 1
 fi
-declare -A CRATE=(
-  [CompliantMechanism]=compliant_mechanism
-  [FeedbackLinearizingController]=feedback_linearizing_controller
-)
-mkdir -p dist
-for model in CompliantMechanism FeedbackLinearizingController; do
-  # The FMU crate is an rlib (so the tests can link both models); its binary is the same crate
-  # as a cdylib with the fmi2* entry points switched on.
-  cargo rustc --release --quiet -p "${CRATE[$model]}" --crate-type cdylib -- --cfg fmi2_exports
-  stage=$(mktemp -d)
-  mkdir -p "$stage/binaries/linux64"
-  cp "modelDescription/$model.xml" "$stage/modelDescription.xml"
-  # Debug info stays in target/ for profiling; the FMU carries the stripped binary.
-  strip --strip-debug -o "$stage/binaries/linux64/$model.so" "target/release/lib${CRATE[$model]}.so"
-  rm -f "dist/$model.fmu"
-  python3 - "$stage" "dist/$model.fmu" <<'PY'
-import os, sys, zipfile
-stage, out = sys.argv[1], sys.argv[2]
-with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-    for root, _, files in os.walk(stage):
-        for f in sorted(files):
-            path = os.path.join(root, f)
-            z.write(path, os.path.relpath(path, stage))
-PY
-  rm -rf "$stage"
-  echo "built $(pwd)/dist/$model.fmu"
-done
+if [ "$(uname -s)" = Linux ] && { [ ! -x .venv/bin/cargo-zigbuild ] \
+    || ! .venv/bin/python -c "import ziglang" 2>/dev/null || ! command -v strip >/dev/null; }; then
+  scripts/setup.sh
+fi
+python=.venv/bin/python
+[ -x "$python" ] || python=python3
+exec "$python" scripts/build_fmu.py "$@"

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Everything a fresh machine needs before the FMUs can be built and driven:
 # Debian packages (below), a Python venv in .venv with
-# requirements.txt, and the Rust toolchain (expected to be installed by rustup already).
+# requirements.txt (among them zig and cargo-zigbuild, which link the glibc 2.17 baseline
+# binaries), and the Rust toolchain (expected to be installed by rustup already).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -10,8 +11,9 @@ if ! command -v cargo >/dev/null; then
   exit 1
 fi
 
-# libclang-dev: bindgen in the fmi crate; valgrind: the memory check; g++: libFuzzer (fuzz/).
-DEBIAN_PACKAGES=(libclang-dev valgrind g++)
+# libclang-dev: bindgen in the fmi crate; valgrind: the memory check; g++: libFuzzer (fuzz/);
+# binutils: strip for the FMU binaries, readelf/nm for the portability tests.
+DEBIAN_PACKAGES=(libclang-dev valgrind g++ binutils)
 missing=()
 for pkg in "${DEBIAN_PACKAGES[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
@@ -28,7 +30,7 @@ if [ ! -x .venv/bin/python ]; then
   echo "setup: creating .venv"
   python3 -m venv .venv
 fi
-if ! .venv/bin/python -c "import fmpy, numpy, scipy, matplotlib, pytest" 2>/dev/null \
+if ! .venv/bin/python -c "import fmpy, numpy, scipy, matplotlib, pytest, ziglang" 2>/dev/null \
    || ! cmp -s requirements.txt .venv/.requirements.installed; then
   echo "setup: installing Python packages"
   .venv/bin/pip install -q --disable-pip-version-check -r requirements.txt
