@@ -184,6 +184,7 @@ def main(argv: list[str]) -> int:
             # Unlinked first: cargo hard-links its own outputs there, and a copy onto the link
             # would rewrite cargo's file in deps/ as well.
             dest = target_dir / "release" / built.name
+            dest.parent.mkdir(parents=True, exist_ok=True)
             dest.unlink(missing_ok=True)
             shutil.copy2(built, dest)
         with tempfile.TemporaryDirectory() as stage:
