@@ -89,10 +89,14 @@ def export_link_args(host: Host, linker: str, control_dir: pathlib.Path, model: 
       comes from a static archive (the rlibs of the dependencies, the standard library) local: what
       is left exported are the fmi2* functions, defined in the FMU crate itself. (zig refuses
       --exclude-libs, hence the two ways.)
-    - MSVC's link.exe and lld-link take the last /DEF: file: ours.
-    - Apple's ld64 adds the names of every -exported_symbols_list to one set, so ours cannot
-      remove rustc's `_callback_log` there; the README's Platforms section says how to check.
-    tests/test_portability.py checks the result on Linux with nm/readelf.
+    - On Windows ours is the last /DEF: on the command line, and lld-link uses the last one
+      alone (tried with rust-lld -flavor link on a COFF object); that MSVC's link.exe does the
+      same is expected, not verified (no Windows build here).
+    - Apple's ld64 adds the names of every -exported_symbols_list to one set (ld64.lld does the
+      same: tried with rust-lld -flavor darwin), so ours cannot remove rustc's `_callback_log`
+      there; the README's Platforms section says how to check.
+    tests/test_portability.py checks the result on Linux with readelf; the Windows and macOS
+    arguments are untested here.
     """
     xml = ROOT / "modelDescription" / f"{model}.xml"
     names = fmi2_exports.functions(fmi2_exports.interfaces(xml))
