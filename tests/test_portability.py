@@ -18,6 +18,7 @@ Build first: ./build_fmu.sh.  Run: .venv/bin/python -m pytest tests/test_portabi
 Needs readelf and strip (binutils; scripts/setup.sh installs it).
 """
 
+import os
 import pathlib
 import re
 import shutil
@@ -179,7 +180,10 @@ def test_every_export_control_file_names_the_list_alone(fmt):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_the_rust_suites_load_the_binary_the_fmu_ships(model, tmp_path):
-    lib = ROOT / "target" / "release" / f"lib{MODELS[model]}.so"
+    # Where tests/common/mod.rs looks: $FMU_LIB_DIR, else the target dir's release folder.
+    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    folder = pathlib.Path(os.environ.get("FMU_LIB_DIR", target / "release"))
+    lib = folder / f"lib{MODELS[model]}.so"
     assert lib.is_file(), f"{lib} is missing: ./build_fmu.sh leaves it there for cargo test"
     stripped = tmp_path / lib.name
     subprocess.run(["strip", "--strip-debug", "-o", str(stripped), str(lib)], check=True)
