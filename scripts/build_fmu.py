@@ -65,9 +65,10 @@ class Host:
         return f"{self.prefix}{crate}{self.ext}"
 
 
-def run(cmd: list[str], env: dict[str, str] | None = None, capture: bool = False) -> str:
+def run(cmd: list[str], env: dict[str, str] | None = None, capture: bool = False,
+        cwd: pathlib.Path = ROOT) -> str:
     try:
-        done = subprocess.run(cmd, cwd=ROOT, env=env, check=True, text=True,
+        done = subprocess.run(cmd, cwd=cwd, env=env, check=True, text=True,
                               stdout=subprocess.PIPE if capture else None)
     except FileNotFoundError:
         raise SystemExit(f"build_fmu: {cmd[0]} not found") from None
@@ -172,15 +173,21 @@ def main(argv: list[str]) -> int:
         cargo, env = zigbuild_command()
         target = ["--target", f"{host.triple}.{GLIBC_FLOOR}"]
         out_dir = target_dir / host.triple / "release"
+        # zig reports its lib folder relative to the working directory when it lies below it
+        # (a .venv inside the project, as on a fresh clone), and cargo-zigbuild passes those
+        # include paths to bindgen, which runs in the fmi-sys crate's folder and then finds no
+        # stddef.h. From fmus/ the venv is not below the working directory, so zig's paths
+        # are absolute; cargo still finds the workspace (and any .cargo/config.toml) above it.
+        cwd = ROOT / "fmus"
     else:
-        cargo, env, target, out_dir = ["cargo"], None, [], target_dir / "release"
+        cargo, env, target, out_dir, cwd = ["cargo"], None, [], target_dir / "release", ROOT
 
     for model in args.models:
         crate = MODELS[model]
         start = time.monotonic()
         run([*cargo, "rustc", "--release", *quiet, "-p", crate, *target, "--crate-type", "cdylib",
              "--", "--cfg", "fmi2_exports", *export_link_args(host, linker, control_dir, model)],
-            env=env)
+            env=env, cwd=cwd)
         built = out_dir / host.library(crate)
         if out_dir != target_dir / "release":
             # The Rust suites (tests/common) load target/release/<lib>: the binary the FMU ships,
