@@ -35,13 +35,11 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 DIST = ROOT / "dist"
 sys.path.insert(0, str(ROOT / "scripts"))
 
+import build_fmu  # noqa: E402
 import fmi2_exports  # noqa: E402
 import fmu_package  # noqa: E402
 
-MODELS = {
-    "CompliantMechanism": "compliant_mechanism",
-    "FeedbackLinearizingController": "feedback_linearizing_controller",
-}
+MODELS = build_fmu.MODELS  # modelIdentifier -> crate, as the build knows them
 GLIBC_FLOOR = (2, 17)
 # The C runtime every glibc system has (the loader, libc, libm, libgcc_s, and the parts of libc
 # that glibc before 2.34 kept in their own libraries).
