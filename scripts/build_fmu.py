@@ -1,8 +1,8 @@
 """Builds the FMU binaries for this machine's platform and packages dist/<modelIdentifier>.fmu.
 
   Linux    binaries/linux64/<id>.so, linked by zig against glibc 2.17 (the manylinux2014 floor)
-           through cargo-zigbuild, so it loads on every Linux since 2014; `--linker system` links
-           with the host's toolchain instead (and the host's glibc becomes the floor)
+           through cargo-zigbuild, so it loads on every glibc Linux since 2.17 (CentOS 7);
+           `--linker system` links with the host's toolchain instead (its glibc is the floor)
   Windows  binaries/win64/<id>.dll  (x86_64-pc-windows-msvc)
   macOS    binaries/darwin64/<id>.dylib
 
