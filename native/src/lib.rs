@@ -11,8 +11,11 @@
 //! - [`master`]: the closed loop.
 //! - [`record`]: the sampled signals, their CSV and summary.
 //! - [`logging`]: the FMUs' log lines.
+//! - [`check`]: `cosim-native check`: runs cases against the expect blocks of their files
+//!   (JUnit and markdown reports, reference files), as `python -m cosim.check` does.
 
 pub mod case;
+pub mod check;
 pub mod contract;
 pub mod logging;
 pub mod master;

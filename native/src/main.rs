@@ -10,6 +10,8 @@ use std::process::ExitCode;
 
 const USAGE: &str = "\
 usage: cosim-native [CASE.json] [options]
+       cosim-native check CASE.json... [--junit FILE] [--markdown FILE] [--update-reference]
+                                       (cosim-native check --help)
 
 Runs the closed loop of the plant FMU (CompliantMechanism) and the controller FMU
 (FeedbackLinearizingController) with the exchange of cosim/master.py and prints its summary.
@@ -158,6 +160,13 @@ fn run(o: &Options) -> Result<bool, String> {
 }
 
 fn main() -> ExitCode {
+    // `check` as the first argument is the check command (a case file named `check` is
+    // `./check`); anything else is one run.
+    if std::env::args_os().nth(1).is_some_and(|a| a == "check") {
+        return cosim_native::check::command(lexopt::Parser::from_args(
+            std::env::args_os().skip(2),
+        ));
+    }
     match parse(lexopt::Parser::from_env()) {
         Ok(None) => {
             println!("{USAGE}");
