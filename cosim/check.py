@@ -72,6 +72,7 @@ def g(value: float, digits: int = 6) -> str:
 def shortest(value: float) -> str:
     """The shortest text that reads back to `value`, in the native master's form (`3.77e-5`,
     `0e0`): the digits of Python's repr, as mantissa and exponent."""
+    value = float(value)  # a numpy scalar's repr is not its digits
     if math.isnan(value):
         return "NaN"
     if math.isinf(value):
@@ -516,7 +517,7 @@ def _reference_outcome(case: str, e: ReferenceExpectation, result, ref: Referenc
         bound = f"{_unit(g(band), unit)} there ({band_text})"
         margin = _unit(g(band - abs(y - r)), unit)
         if math.isfinite(ratio):
-            margin += f" ({g(100 * (1 - ratio), 3)} % of the band)"
+            margin += f" (deviation {g(ratio, 3)} times the band)"
     return Outcome(case, e.key, ratio <= 1.0, measured, bound, margin, "; ".join(notes))
 
 
@@ -647,7 +648,8 @@ def _run(case: CaseFile, plant: str, controller: str):
         raise InputError(f"{case.path}: {e}") from None
 
 
-def check(args: argparse.Namespace, out=sys.stdout) -> int:
+def check(args: argparse.Namespace, out=None) -> int:
+    out = sys.stdout if out is None else out
     cases = [read_case(p) for p in args.cases]
     for flag in ("plant", "controller"):
         if not pathlib.Path(getattr(args, flag)).is_file():

@@ -962,7 +962,7 @@ fn reference_outcome(
         o.bound = format!("{} there ({band_text})", with_unit(&g6(w.band), &unit));
         o.margin = with_unit(&g6(w.band - (w.value - w.reference).abs()), &unit);
         if w.ratio.is_finite() {
-            o.margin += &format!(" ({} % of the band)", g(100.0 * (1.0 - w.ratio), 3));
+            o.margin += &format!(" (deviation {} times the band)", g(w.ratio, 3));
         }
     }
     o.passed = w.ratio <= 1.0;
