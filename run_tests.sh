@@ -11,5 +11,7 @@ cargo clippy --release --workspace --all-targets --quiet -- -D warnings
 ./build_fmu.sh
 cargo test --release --workspace --quiet
 .venv/bin/python -m pytest tests -q
+target/release/cosim-native check cases/*.json --junit results/check-native.xml
+.venv/bin/python -m cosim.check cases/*.json --junit results/check-python.xml
 scripts/memcheck.sh
 fuzz/run.sh
