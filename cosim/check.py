@@ -648,28 +648,30 @@ def _run(case: CaseFile, plant: str, controller: str):
         raise InputError(f"{case.path}: {e}") from None
 
 
+def _reference_of(case: CaseFile, e: ReferenceExpectation) -> Reference:
+    try:
+        return read_reference(e.file, e.signals)
+    except InputError as err:
+        raise InputError(f"{case.path}: expect.reference: {err}") from None
+
+
 def check(args: argparse.Namespace, out=None) -> int:
     out = sys.stdout if out is None else out
     cases = [read_case(p) for p in args.cases]
     for flag in ("plant", "controller"):
         if not pathlib.Path(getattr(args, flag)).is_file():
             raise InputError(f"--{flag}: no FMU at {getattr(args, flag)} (build it with ./build_fmu.sh)")
-    # Every reference is read before any case runs, so bad input stops the check at once.
+    # Every reference is read before any case runs, so bad input stops the check at once; with
+    # --update-reference only after the run, if it is kept (a new signal is not in the old file).
     references: list[dict[int, Reference | None]] = []
     for case in cases:
         refs: dict[int, Reference | None] = {}
         for i, e in enumerate(case.expectations):
-            if isinstance(e, ReferenceExpectation):
-                if args.update_reference and not pathlib.Path(e.file).exists():
-                    refs[i] = None
-                    continue
+            if isinstance(e, ReferenceExpectation) and not args.update_reference:
                 if not pathlib.Path(e.file).exists():
                     raise InputError(f"{case.path}: expect.reference: no file {e.file} (write it from a run "
                                      f"with --update-reference)")
-                try:
-                    refs[i] = read_reference(e.file, e.signals)
-                except InputError as err:
-                    raise InputError(f"{case.path}: expect.reference: {err}") from None
+                refs[i] = _reference_of(case, e)
         references.append(refs)
 
     reports = []
@@ -686,6 +688,7 @@ def check(args: argparse.Namespace, out=None) -> int:
             else:
                 print(f"{case.name}: kept {e.file}: the run ended with {result.status}, not "
                       f"{' or '.join(status.allowed)}", file=out)
+                refs[i] = _reference_of(case, e) if pathlib.Path(e.file).exists() else None
         report = CaseReport(case, result.summary(), result.wall_time, result.status, evaluate(case, result, refs))
         print(report.summary, file=out)
         for o in report.outcomes:

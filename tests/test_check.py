@@ -156,6 +156,25 @@ def test_the_shipped_references_are_the_current_run(native, plant_fmu, controlle
         assert ref.read_bytes() == (EXPECTED / "case1.csv").read_bytes(), who
 
 
+def test_update_reference_writes_a_signal_the_old_file_lacks(native, plant_fmu, controller_fmu, tmp_path):
+    """A signal added to an expectation is not in its old reference: the check refuses the file
+    (exit 2, naming the column), and --update-reference rewrites it without reading it first."""
+    case = make_case(tmp_path, "more")
+    spec = json.loads(case.read_text())
+    spec["expect"]["reference"]["signals"].append("controller.e_theta")
+    case.write_text(json.dumps(spec))
+    for who, run in (("native", lambda *a: run_native(native, *a)), ("python", run_python)):
+        fmus = ("--plant", plant_fmu, "--controller", controller_fmu)
+        rc, out, err = run(case, *fmus)
+        assert rc == 2 and "no column controller.e_theta" in err, (who, err)
+        rc, out, err = run(case, "--update-reference", *fmus)
+        assert rc == 0 and "wrote" in out and "controller.e_theta" in out, (who, out, err)
+        rc, out, err = run(case, *fmus)
+        assert rc == 0, (who, out, err)
+        ref = tmp_path / "more.csv"
+        ref.write_bytes((EXPECTED / "case1.csv").read_bytes())
+
+
 # --------------------------------------------------------------------------------------------
 # Pass, just over a bound, a corrupted reference: both masters, the same verdicts
 # --------------------------------------------------------------------------------------------

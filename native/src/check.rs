@@ -1187,6 +1187,11 @@ fn write_file(path: &Path, text: &str) -> Result<(), String> {
     std::fs::write(path, text).map_err(failed)
 }
 
+fn reference_of(case: &CaseFile, spec: &ReferenceSpec) -> Result<Reference, String> {
+    read_reference(Path::new(&spec.file), &spec.signals)
+        .map_err(|e| format!("{}: expect.reference: {e}", case.path.display()))
+}
+
 /// Runs the check; `Ok(true)` when every expectation holds, `Err` for bad input.
 pub fn run(o: &Options) -> Result<bool, String> {
     logging::install(false);
@@ -1203,28 +1208,22 @@ pub fn run(o: &Options) -> Result<bool, String> {
             ));
         }
     }
-    // Every reference is read before any case runs, so bad input stops the check at once.
+    // Every reference is read before any case runs, so bad input stops the check at once; with
+    // --update-reference only after the run, if it is kept (a new signal is not in the old file).
     let mut references: Vec<Vec<Option<Reference>>> = Vec::new();
     for case in &cases {
         let mut refs = Vec::new();
         for e in &case.expectations {
             refs.push(match e {
-                Expectation::Reference(spec) => {
-                    let path = Path::new(&spec.file);
-                    if !path.exists() {
-                        if !o.update_reference {
-                            return Err(format!(
-                                "{}: expect.reference: no file {} (write it from a run with --update-reference)",
-                                case.path.display(),
-                                spec.file
-                            ));
-                        }
-                        None
-                    } else {
-                        Some(read_reference(path, &spec.signals).map_err(|e| {
-                            format!("{}: expect.reference: {e}", case.path.display())
-                        })?)
+                Expectation::Reference(spec) if !o.update_reference => {
+                    if !Path::new(&spec.file).exists() {
+                        return Err(format!(
+                            "{}: expect.reference: no file {} (write it from a run with --update-reference)",
+                            case.path.display(),
+                            spec.file
+                        ));
                     }
+                    Some(reference_of(case, spec)?)
                 }
                 _ => None,
             });
@@ -1259,13 +1258,18 @@ pub fn run(o: &Options) -> Result<bool, String> {
                     spec.file,
                     spec.signals.join(", ")
                 );
-                refs[i] = Some(read_reference(path, &spec.signals)?);
+                refs[i] = Some(reference_of(case, spec)?);
             } else {
                 println!(
                     "{name}: kept {}: the run ended with {status}, not {}",
                     spec.file,
                     allowed.join(" or ")
                 );
+                refs[i] = if Path::new(&spec.file).exists() {
+                    Some(reference_of(case, spec)?)
+                } else {
+                    None
+                };
             }
         }
         let outcomes = evaluate(case, &record, &refs);
