@@ -258,6 +258,33 @@ pub fn w_of_u(u: f64) -> Result<f64, PhysicsError> {
     Ok(estrin(&H_POLY[i], t) * a * a)
 }
 
+/// The derivative in t of the power series `m` (Σ j m_j t^(j−1)), by Horner's rule: only for
+/// sensitivities (directional derivatives), off the integrator's path.
+#[inline]
+fn power_series_slope<const N: usize>(m: &[f64; N], t: f64) -> f64 {
+    let mut sum = 0.0;
+    for j in (1..N).rev() {
+        sum = sum * t + j as f64 * m[j];
+    }
+    sum
+}
+
+/// Fast w(u) [1] (even in u) and its slope dw/du [1] (odd), |u| ≤ [`U_MAX`]. `w` is
+/// bit-identical to [`w_of_u`]; the slope is the exact derivative of the table's w(u) = h(u) u²
+/// (its power series differentiated term by term), so it agrees with finite differences of
+/// [`w_of_u`] to their own error.
+#[inline]
+pub fn w_and_slope(u: f64) -> Result<(f64, f64), PhysicsError> {
+    let a = check_u(u)?;
+    let (i, t, dt_du) = locate(a);
+    let h = estrin(&H_POLY[i], t);
+    let dh = power_series_slope(&H_POLY[i], t) * dt_du; // dh/du
+    let w = h * a * a;
+    // w = h u²  ⇒  dw/du = h' u² + 2 h u
+    let dw = (dh * a + 2.0 * h) * a;
+    Ok((w, dw.copysign(u)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -442,6 +469,33 @@ mod tests {
             let e = solve_deflection(u).unwrap();
             assert!(e.p.is_finite() && e.p > 0.0, "u={u:e}");
         }
+    }
+
+    #[test]
+    fn w_slope_matches_finite_differences() {
+        // the slope of the table's own w(u), against central differences of w_of_u within one
+        // sub-interval (4th order, step far below the sub-interval's width; the points keep
+        // clear of the sub-intervals' ends, where the pieces' slopes differ by ~1e-7), and odd
+        for k in -189..=188 {
+            let u = (k as f64 + 0.37) / 200.0;
+            let (w, dw) = w_and_slope(u).unwrap();
+            assert_eq!(w.to_bits(), w_of_u(u).unwrap().to_bits(), "u={u}");
+            let (_, dw_minus) = w_and_slope(-u).unwrap();
+            assert_eq!(dw, -dw_minus, "u={u}");
+            let h = 1e-6 * (1.0 - u.abs());
+            let f = |d: f64| w_of_u(u + d * h).unwrap();
+            let fd = (8.0 * (f(1.0) - f(-1.0)) - (f(2.0) - f(-2.0))) / (12.0 * h);
+            // dw/du ~ 6u/5 near 0: scale by the slope, floored by 1e-3 (w's own rounding)
+            assert!(
+                (dw - fd).abs() <= 1e-7 * dw.abs().max(1e-3),
+                "u={u}: {dw} vs {fd}"
+            );
+        }
+        assert_eq!(w_and_slope(0.0).unwrap(), (0.0, 0.0));
+        // small deflections: w ≈ 3u²/5, dw/du ≈ 6u/5
+        let (_, dw) = w_and_slope(1e-4).unwrap();
+        assert!((dw / 1.2e-4 - 1.0).abs() < 1e-6, "{dw}");
+        assert!(w_and_slope(0.96).is_err() && w_and_slope(f64::NAN).is_err());
     }
 
     #[test]

@@ -171,6 +171,31 @@ impl SliderCrank {
         let cos_part = (r - l) * (r + l) + xc * xc; // = 2 X_c r cos θ
         Ok(sin_part.atan2(cos_part))
     }
+
+    /// Crank angle θ(x) [rad] (as [`theta_of_x`](Self::theta_of_x)) and its slope dθ/dx
+    /// [rad/m] = 1 / (dx/dθ) at that angle, for `x` strictly inside the stroke. At a dead
+    /// centre dx/dθ = 0 and the slope is unbounded: `OutOfRange` with the stroke end as limit.
+    pub fn theta_and_slope(&self, x: f64) -> Result<(f64, f64), PhysicsError> {
+        let theta = self.theta_of_x(x)?;
+        let (_, dx_dtheta, _) = self.x_of_theta(theta);
+        let slope = 1.0 / dx_dtheta;
+        let dead_centre = theta == 0.0 || theta == std::f64::consts::PI;
+        if !dead_centre && dx_dtheta > 0.0 && slope.is_finite() {
+            Ok((theta, slope))
+        } else {
+            let (x_min, x_max) = self.x_range();
+            let limit = if theta < 0.5 * std::f64::consts::PI {
+                x_min
+            } else {
+                x_max
+            };
+            Err(PhysicsError::OutOfRange {
+                what: "x",
+                value: x,
+                limit,
+            })
+        }
+    }
 }
 
 #[cfg(test)]
@@ -199,6 +224,38 @@ mod tests {
                 assert!(x > last && dx > 0.0);
                 last = x;
             }
+        }
+    }
+
+    #[test]
+    fn theta_slope_matches_finite_differences() {
+        for sc in [case1(), case2()] {
+            let (x_min, x_max) = sc.x_range();
+            for i in 1..200 {
+                // away from the dead centres, where the slope is unbounded
+                let x = x_min + (x_max - x_min) * (0.02 + 0.96 * i as f64 / 200.0);
+                let (theta, slope) = sc.theta_and_slope(x).unwrap();
+                assert_eq!(theta.to_bits(), sc.theta_of_x(x).unwrap().to_bits());
+                let h = 1e-6 * (x_max - x_min);
+                let f = |d: f64| sc.theta_of_x(x + d * h).unwrap();
+                let fd = (8.0 * (f(1.0) - f(-1.0)) - (f(2.0) - f(-2.0))) / (12.0 * h);
+                assert!(
+                    (slope - fd).abs() <= 1e-7 * slope.abs(),
+                    "x={x}: {slope} vs {fd}"
+                );
+            }
+            // at the dead centres: refused, naming the stroke end
+            for end in [x_min, x_max] {
+                match sc.theta_and_slope(end) {
+                    Err(PhysicsError::OutOfRange {
+                        what: "x", limit, ..
+                    }) => {
+                        assert_eq!(limit, end)
+                    }
+                    other => panic!("{other:?}"),
+                }
+            }
+            assert!(sc.theta_and_slope(x_max + 1e-6).is_err());
         }
     }
 

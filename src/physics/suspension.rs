@@ -204,6 +204,31 @@ impl Suspension {
         // (E I / L²) p · L (1 − w) · (h/2) / I = E h p (1 − w) / (2 L)
         Ok(self.e * self.h * p * (1.0 - w) / (2.0 * self.l))
     }
+
+    /// Stress σ [Pa] (bit-identical to [`stress`](Self::stress)) and its slope dσ/dx [Pa/m] at
+    /// shuttle displacement `x` [m]: with σ = E h p (1 − w) / (2 L),
+    /// dσ/du = E h [p′ (1 − w) − p w′] / (2 L) and du/dx = 1 / (n_series L); p′ and w′ are the
+    /// exact derivatives of the model's p(u) and of the table's w(u) (w = 0 for linear theory).
+    /// Same range checks and errors as `stress`.
+    pub fn stress_and_slope(&self, x: f64) -> Result<(f64, f64), PhysicsError> {
+        let u = self.checked_u(x)?;
+        let ((p, dp), (w, dw)) = match self.model {
+            StiffnessModel::Exact => (elastica::p_and_slope(u)?, elastica::w_and_slope(u)?),
+            StiffnessModel::RationalFit => {
+                let (p, dp) = fit::p_fit_and_slope(u.abs());
+                ((p.copysign(u), dp), elastica::w_and_slope(u)?)
+            }
+            StiffnessModel::Linear => ((3.0 * u, 3.0), (0.0, 0.0)),
+        };
+        let sigma = self.e * self.h * p * (1.0 - w) / (2.0 * self.l);
+        let dsigma_du = self.e * self.h * (dp * (1.0 - w) - p * dw) / (2.0 * self.l);
+        Ok((sigma, dsigma_du / (self.n_series as f64 * self.l)))
+    }
+
+    /// du_beam/dx = 1 / (n_series L) [1/m], the slope of [`u_beam`](Self::u_beam).
+    pub fn u_beam_slope(&self) -> f64 {
+        1.0 / (self.n_series as f64 * self.l)
+    }
 }
 
 impl SpringForce for Suspension {
@@ -327,6 +352,51 @@ mod tests {
                 _ => s.linear_stiffness(),
             };
             assert!(((k0 - want) / want).abs() < 1e-12, "{model:?}");
+        }
+    }
+
+    #[test]
+    fn stress_slope_matches_finite_differences() {
+        for model in MODELS {
+            let s = paper(model);
+            let lim = s.x_limit();
+            let h = 1e-6 * lim;
+            for k in -49..=49 {
+                let x = k as f64 / 50.0 * 0.99 * lim;
+                if model == StiffnessModel::RationalFit && x == 0.0 {
+                    continue; // p_fit's odd extension is smooth in p, but keep clear of 0 anyway
+                }
+                let (sigma, slope) = s.stress_and_slope(x).unwrap();
+                assert_eq!(
+                    sigma.to_bits(),
+                    s.stress(x).unwrap().to_bits(),
+                    "{model:?} x={x}"
+                );
+                let f = |d: f64| s.stress(x + d * h).unwrap();
+                let fd = (8.0 * (f(1.0) - f(-1.0)) - (f(2.0) - f(-2.0))) / (12.0 * h);
+                assert!(
+                    (slope - fd).abs() <= 1e-7 * slope.abs(),
+                    "{model:?} x={x}: {slope} vs {fd}"
+                );
+                // even in x (σ is odd)
+                assert_eq!(slope, s.stress_and_slope(-x).unwrap().1, "{model:?} x={x}");
+            }
+            // at 0: the small-deflection slope 3 E h / (2 L² n_series) for exact and linear
+            let (_, slope0) = s.stress_and_slope(0.0).unwrap();
+            let want = match model {
+                StiffnessModel::RationalFit => 27050.0 / 8347.0 / 3.0,
+                _ => 1.0,
+            } * 3.0
+                * s.e
+                * s.h
+                / (2.0 * s.l * s.l * s.n_series as f64);
+            assert!(
+                ((slope0 - want) / want).abs() < 1e-12,
+                "{model:?}: {slope0} vs {want}"
+            );
+            assert!(s.stress_and_slope(lim * (1.0 + 1e-12)).is_err());
+            assert!(s.stress_and_slope(f64::NAN).is_err());
+            assert_eq!(s.u_beam_slope(), 1.0 / (s.n_series as f64 * s.l));
         }
     }
 
