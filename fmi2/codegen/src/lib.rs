@@ -7,7 +7,13 @@
 //! - `Parameters` and `Inputs`: one typed field per parameter / input, with `Default` from the
 //!   start values and `fmi2_slave::Store` (get and set by value reference) implemented;
 //! - `Output`: one variant per output and calculated parameter, for an exhaustive `match`;
-//! - one Rust enum per `Enumeration` type, or a mapping onto an enum the model already has.
+//! - one Rust enum per `Enumeration` type, or a mapping onto an enum the model already has;
+//! - the interfaces offered (`MODEL_EXCHANGE`, `PROVIDES_DIRECTIONAL_DERIVATIVE`) and the
+//!   continuous states with their derivatives (`STATES`, `DERIVATIVES`, from the `derivative`
+//!   attributes), for the layer's Model Exchange.
+//!
+//! A name that is not a Rust identifier (`der(x)`) is written with `_` for each character
+//! that cannot be in one, trailing ones dropped (`vr::der_x`).
 //!
 //! Renaming, retyping or removing a variable in the XML changes these items, so the model that
 //! uses them no longer compiles: nothing is looked up by name at run time.
@@ -23,6 +29,8 @@ struct ModelDescription {
     guid: String,
     #[serde(rename = "CoSimulation")]
     co_simulation: CoSimulation,
+    #[serde(rename = "ModelExchange", default)]
+    model_exchange: Option<CoSimulation>,
     #[serde(rename = "TypeDefinitions", default)]
     type_definitions: Option<TypeDefinitions>,
     #[serde(rename = "LogCategories", default)]
@@ -37,6 +45,14 @@ struct ModelDescription {
 struct CoSimulation {
     #[serde(rename = "@modelIdentifier")]
     model_identifier: String,
+    #[serde(rename = "@providesDirectionalDerivative", default)]
+    provides_directional_derivative: Option<String>,
+}
+
+impl CoSimulation {
+    fn provides_directional_derivative(&self) -> bool {
+        self.provides_directional_derivative.as_deref() == Some("true")
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -131,6 +147,9 @@ struct TypeAttributes {
     declared_type: Option<String>,
     #[serde(rename = "@unit", default)]
     unit: Option<String>,
+    /// Index (1-based, in `ModelVariables`) of the state this variable is the derivative of.
+    #[serde(rename = "@derivative", default)]
+    derivative: Option<usize>,
 }
 
 fn local() -> String {
@@ -138,6 +157,26 @@ fn local() -> String {
 }
 fn continuous() -> String {
     "continuous".into()
+}
+
+/// The Rust identifier of a variable name: each character that cannot be in one becomes `_`,
+/// trailing `_` are dropped (`der(x)` → `der_x`).
+fn ident(name: &str) -> String {
+    let mapped: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    let trimmed = mapped.trim_end_matches('_');
+    match trimmed.chars().next() {
+        Some(c) if !c.is_ascii_digit() => trimmed.to_string(),
+        _ => format!("v_{trimmed}"),
+    }
 }
 
 /// `snake_case` or `lowerCamel` → `UpperCamel`.
@@ -204,6 +243,8 @@ struct Var<'a> {
     attrs: &'a TypeAttributes,
     /// The Rust path of the field that stores it (`mechanism.e`, `Kp`).
     field: String,
+    /// Its name as a Rust identifier (see [`ident`]).
+    id: String,
 }
 
 impl Generator {
@@ -257,6 +298,7 @@ impl Generator {
         }
         let mut vars = Vec::new();
         let mut seen = BTreeMap::new();
+        let mut idents = BTreeMap::new();
         for sv in &md.model_variables.variables {
             if let Some(other) = seen.insert(sv.value_reference, sv.name.as_str()) {
                 return Err(format!(
@@ -291,13 +333,21 @@ impl Generator {
                         sv.name, sv.causality
                     ));
                 }
-                None => sv.name.clone(),
+                None => ident(&sv.name),
             };
+            let id = ident(&sv.name);
+            if let Some(other) = idents.insert(id.clone(), sv.name.as_str()) {
+                return Err(format!(
+                    "{origin}: '{other}' and '{}' both become the Rust name '{id}'",
+                    sv.name
+                ));
+            }
             vars.push(Var {
                 sv,
                 base,
                 attrs,
                 field,
+                id,
             });
         }
         if let Some((name, (g, _))) = group_of.into_iter().next() {
@@ -330,6 +380,7 @@ impl Generator {
             |v| v.sv.causality == "input",
         )?;
         write_outputs(&mut out, &vars);
+        write_states(&mut out, &md, &vars, origin)?;
         Ok(out)
     }
 
@@ -450,8 +501,9 @@ impl Generator {
         };
         let start = |v: &Var| -> Result<String, String> {
             let n = &v.sv.name;
+            let id = &v.id;
             Ok(match v.base {
-                Base::String => format!("start::{n}.to_string()"),
+                Base::String => format!("start::{id}.to_string()"),
                 Base::Enumeration => {
                     let value: i32 = v
                         .attrs
@@ -464,7 +516,7 @@ impl Generator {
                         format!("the start {value} of '{n}' is not an item of its type")
                     })?
                 }
-                _ => format!("start::{n}"),
+                _ => format!("start::{id}"),
             })
         };
 
@@ -502,7 +554,7 @@ impl Generator {
                 .map(|u| format!(" [{u}]"))
                 .unwrap_or_default();
             let _ = writeln!(out, "    /// {}{unit}", v.sv.description);
-            let _ = writeln!(out, "    pub {}: {},", v.sv.name, rust_type(v));
+            let _ = writeln!(out, "    pub {}: {},", v.id, rust_type(v));
         }
         let _ = writeln!(out, "}}\n");
 
@@ -560,7 +612,7 @@ impl Generator {
                     }
                     _ => format!("self.{}", v.field),
                 };
-                let _ = writeln!(out, "            vr::{} => {read},", v.sv.name);
+                let _ = writeln!(out, "            vr::{} => {read},", v.id);
             }
             let _ = writeln!(out, "            _ => return None,\n        }})\n    }}");
             let _ = writeln!(
@@ -593,7 +645,7 @@ impl Generator {
                     }
                     _ => format!("self.{} = value", v.field),
                 };
-                let _ = writeln!(out, "            vr::{} => {write},", v.sv.name);
+                let _ = writeln!(out, "            vr::{} => {write},", v.id);
             }
             let _ = writeln!(
                 out,
@@ -618,7 +670,7 @@ fn write_value_references(out: &mut String, vars: &[Var]) {
             v.base.name(),
             v.sv.causality,
             v.sv.variability,
-            v.sv.name,
+            v.id,
             v.sv.value_reference
         );
     }
@@ -647,7 +699,7 @@ fn write_starts(out: &mut String, vars: &[Var], origin: &str) -> Result<(), Stri
             },
             Base::String => ("&str", format!("{s:?}")),
         };
-        let _ = writeln!(out, "    pub const {}: {ty} = {value};", v.sv.name);
+        let _ = writeln!(out, "    pub const {}: {ty} = {value};", v.id);
     }
     let _ = writeln!(out, "}}\n");
     Ok(())
@@ -670,12 +722,12 @@ fn write_table(out: &mut String, vars: &[Var], seen: &BTreeMap<u32, &str>) {
     for v in vars {
         let start = match (v.attrs.start.as_deref(), v.base) {
             (None, _) => "None".to_string(),
-            (Some(_), Base::Real) => format!("Some(Start::Real(start::{}))", v.sv.name),
+            (Some(_), Base::Real) => format!("Some(Start::Real(start::{}))", v.id),
             (Some(_), Base::Integer | Base::Enumeration) => {
-                format!("Some(Start::Integer(start::{}))", v.sv.name)
+                format!("Some(Start::Integer(start::{}))", v.id)
             }
-            (Some(_), Base::Boolean) => format!("Some(Start::Boolean(start::{}))", v.sv.name),
-            (Some(_), Base::String) => format!("Some(Start::String(start::{}))", v.sv.name),
+            (Some(_), Base::Boolean) => format!("Some(Start::Boolean(start::{}))", v.id),
+            (Some(_), Base::String) => format!("Some(Start::String(start::{}))", v.id),
         };
         let initial = match v.sv.initial.as_deref() {
             Some(i) => format!("Some(Initial::{})", camel(i)),
@@ -712,23 +764,81 @@ fn write_outputs(out: &mut String, vars: &[Var]) {
             .as_deref()
             .map(|u| format!(" [{u}]"))
             .unwrap_or_default();
-        let _ = writeln!(
-            out,
-            "    /// {}{unit}\n    {},",
-            v.sv.description, v.sv.name
-        );
+        let _ = writeln!(out, "    /// {}{unit}\n    {},", v.sv.description, v.id);
     }
     let _ = writeln!(
         out,
         "}}\n\nimpl Output {{\n    /// The computed variable with value reference `vr`.\n    pub fn of(vr: ValueReference) -> Option<Output> {{\n        Some(match vr {{"
     );
     for v in &computed {
-        let _ = writeln!(out, "            vr::{0} => Output::{0},", v.sv.name);
+        let _ = writeln!(out, "            vr::{0} => Output::{0},", v.id);
     }
     let _ = writeln!(
         out,
         "            _ => return None,\n        }})\n    }}\n}}"
     );
+}
+
+/// The interfaces offered and the continuous states: each variable with a `derivative`
+/// attribute is the derivative of the state it names, in the order of `ModelVariables`.
+fn write_states(
+    out: &mut String,
+    md: &ModelDescription,
+    vars: &[Var],
+    origin: &str,
+) -> Result<(), String> {
+    let cs = &md.co_simulation;
+    let dd = cs.provides_directional_derivative();
+    if let Some(me) = &md.model_exchange {
+        if me.model_identifier != cs.model_identifier {
+            return Err(format!(
+                "{origin}: ModelExchange's modelIdentifier '{}' is not CoSimulation's '{}' (one binary serves both)",
+                me.model_identifier, cs.model_identifier
+            ));
+        }
+        if me.provides_directional_derivative() != dd {
+            return Err(format!(
+                "{origin}: providesDirectionalDerivative differs between ModelExchange and CoSimulation"
+            ));
+        }
+    }
+    let mut states = Vec::new();
+    let mut derivatives = Vec::new();
+    for v in vars {
+        let Some(index) = v.attrs.derivative else {
+            continue;
+        };
+        let state = index
+            .checked_sub(1)
+            .and_then(|i| vars.get(i))
+            .filter(|s| s.base == Base::Real && v.base == Base::Real)
+            .ok_or_else(|| {
+                format!(
+                    "{origin}: '{}' is the derivative of variable {index}, which is no Real variable",
+                    v.sv.name
+                )
+            })?;
+        states.push(state.sv.value_reference);
+        derivatives.push(v.sv.value_reference);
+    }
+    if md.model_exchange.is_some() == states.is_empty() {
+        return Err(format!(
+            "{origin}: Model Exchange needs continuous states (variables with a derivative attribute), and states need Model Exchange"
+        ));
+    }
+    let _ = writeln!(
+        out,
+        "\n/// Whether the model description offers Model Exchange (`<ModelExchange>`).\n\
+         pub const MODEL_EXCHANGE: bool = {};\n\
+         /// `providesDirectionalDerivative`.\n\
+         pub const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = {dd};\n\
+         /// The continuous states' value references, in the order of their derivatives.\n\
+         pub static STATES: &[ValueReference] = &{states:?};\n\
+         /// The value reference of each state's derivative (`derivative` attribute).\n\
+         pub static DERIVATIVES: &[ValueReference] = &{derivatives:?};",
+        md.model_exchange.is_some()
+    );
+    Ok(())
 }
 
 #[cfg(test)]
@@ -783,6 +893,58 @@ mod tests {
         });
         let e = g.generate(XML, "m.xml").unwrap_err();
         assert!(e.contains("'E'"), "{e}");
+    }
+
+    #[test]
+    fn states_and_derivatives_come_from_the_derivative_attributes() {
+        let code = Generator::new().generate(XML, "m.xml").unwrap();
+        assert!(
+            code.contains("pub const MODEL_EXCHANGE: bool = false;"),
+            "{code}"
+        );
+        assert!(
+            code.contains("pub static STATES: &[ValueReference] = &[];"),
+            "{code}"
+        );
+        let me = XML
+            .replace(
+                r#"<CoSimulation modelIdentifier="M"/>"#,
+                r#"<ModelExchange modelIdentifier="M" providesDirectionalDerivative="true"/>
+  <CoSimulation modelIdentifier="M" providesDirectionalDerivative="true"/>"#,
+            )
+            .replace(
+                "</ModelVariables>",
+                r#"<ScalarVariable name="der(x)" valueReference="6"><Real derivative="2"/></ScalarVariable>
+  </ModelVariables>"#,
+            );
+        let code = Generator::new().generate(&me, "m.xml").unwrap();
+        for expected in [
+            "pub const MODEL_EXCHANGE: bool = true;",
+            "pub const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = true;",
+            "pub static STATES: &[ValueReference] = &[2];",
+            "pub static DERIVATIVES: &[ValueReference] = &[6];",
+            "pub const der_x: ValueReference = 6;",
+            r#"Variable { name: "der(x)", vr: 6,"#,
+        ] {
+            assert!(code.contains(expected), "missing {expected:?} in\n{code}");
+        }
+        // a derivative of a variable that is not there, and ME without states
+        let e = Generator::new()
+            .generate(
+                &me.replace(r#"derivative="2""#, r#"derivative="9""#),
+                "m.xml",
+            )
+            .unwrap_err();
+        assert!(e.contains("'der(x)'"), "{e}");
+        let e = Generator::new()
+            .generate(&me.replace(r#" derivative="2""#, ""), "m.xml")
+            .unwrap_err();
+        assert!(e.contains("Model Exchange needs continuous states"), "{e}");
+        // two names that become one identifier
+        let e = Generator::new()
+            .generate(&me.replace(r#"name="der(x)""#, r#"name="x)""#), "m.xml")
+            .unwrap_err();
+        assert!(e.contains("Rust name 'x'"), "{e}");
     }
 
     #[test]
