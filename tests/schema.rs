@@ -49,6 +49,9 @@ struct Interface {
     categories: &'static [&'static str],
     tolerance: f64,
     step_size: f64,
+    model_exchange: bool,
+    states: &'static [u32],
+    derivatives: &'static [u32],
 }
 
 const INTERFACES: [Interface; 2] = [
@@ -60,6 +63,9 @@ const INTERFACES: [Interface; 2] = [
         categories: plant::interface::LOG_CATEGORIES,
         tolerance: plant::interface::DEFAULT_TOLERANCE,
         step_size: plant::interface::DEFAULT_STEP_SIZE,
+        model_exchange: plant::interface::MODEL_EXCHANGE,
+        states: plant::interface::STATES,
+        derivatives: plant::interface::DERIVATIVES,
     },
     Interface {
         xml: "modelDescription/FeedbackLinearizingController.xml",
@@ -69,6 +75,9 @@ const INTERFACES: [Interface; 2] = [
         categories: controller::interface::LOG_CATEGORIES,
         tolerance: controller::interface::DEFAULT_TOLERANCE,
         step_size: controller::interface::DEFAULT_STEP_SIZE,
+        model_exchange: controller::interface::MODEL_EXCHANGE,
+        states: controller::interface::STATES,
+        derivatives: controller::interface::DERIVATIVES,
     },
 ];
 
@@ -113,7 +122,17 @@ fn rust_fmi_reads_both_model_descriptions_as_the_generated_tables() {
         assert_eq!(md.model_name, it.model_identifier, "{f}: modelName");
         let cs = md.co_simulation.as_ref().expect("a CoSimulation element");
         assert_eq!(cs.model_identifier, it.model_identifier, "{f}");
-        assert!(md.model_exchange.is_none(), "{f}: Co-Simulation only");
+        // Model Exchange (the plant) under the same identifier, one binary for both
+        assert_eq!(
+            md.model_exchange.is_some(),
+            it.model_exchange,
+            "{f}: ModelExchange"
+        );
+        if let Some(me) = &md.model_exchange {
+            assert_eq!(me.model_identifier, it.model_identifier, "{f}");
+            assert_eq!(me.can_get_and_set_fmu_state, Some(true), "{f}");
+            assert_eq!(me.can_serialize_fmu_state, Some(true), "{f}");
+        }
         assert_eq!(cs.can_get_and_set_fmu_state, Some(true), "{f}");
         assert_eq!(cs.can_serialize_fmu_state, Some(true), "{f}");
         assert_eq!(
@@ -193,6 +212,19 @@ fn rust_fmi_reads_both_model_descriptions_as_the_generated_tables() {
         listed.sort_unstable();
         outputs.sort_unstable();
         assert_eq!(listed, outputs, "{f}: ModelStructure/Outputs");
+        // ModelStructure/Derivatives lists the generated derivatives, in order
+        let derivatives: Vec<u32> = md
+            .model_structure
+            .derivatives
+            .unknowns
+            .iter()
+            .map(|u| read[u.index as usize - 1].value_reference)
+            .collect();
+        assert_eq!(
+            derivatives, it.derivatives,
+            "{f}: ModelStructure/Derivatives"
+        );
+        assert_eq!(it.states.len(), it.derivatives.len(), "{f}");
     }
 }
 

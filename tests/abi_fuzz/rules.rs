@@ -1,9 +1,11 @@
 //! What FMI 2.0 allows, as the fuzzer checks it: the functions, the life-cycle states, in which
 //! states each function may be called (the table of `fmi2_slave::state::Call`), the statuses,
-//! and which variables may be set in which state.
+//! and which variables may be set in which state. The fuzzer drives Co-Simulation instances:
+//! the Model Exchange functions are among the functions it calls, and each must be refused in
+//! every state of such an instance.
 
 use fmi2_slave::fmi::fmi2::binding::{self as fmi2, fmi2Status};
-use fmi2_slave::state::{Call, State};
+use fmi2_slave::state::{Call, Interface, State};
 use fmi2_slave::{Causality, Kind, Variability, Variable};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -42,11 +44,21 @@ pub enum Func {
     GetIntegerStatus,
     GetBooleanStatus,
     GetStringStatus,
+    EnterEventMode,
+    NewDiscreteStates,
+    EnterContinuousTimeMode,
+    CompletedIntegratorStep,
+    SetTime,
+    SetContinuousStates,
+    GetDerivatives,
+    GetEventIndicators,
+    GetContinuousStates,
+    GetNominalsOfContinuousStates,
 }
 
 use Func as F;
 
-pub const FUNCS: [Func; 34] = [
+pub const FUNCS: [Func; 44] = [
     F::GetTypesPlatform,
     F::GetVersion,
     F::Instantiate,
@@ -81,6 +93,16 @@ pub const FUNCS: [Func; 34] = [
     F::GetIntegerStatus,
     F::GetBooleanStatus,
     F::GetStringStatus,
+    F::EnterEventMode,
+    F::NewDiscreteStates,
+    F::EnterContinuousTimeMode,
+    F::CompletedIntegratorStep,
+    F::SetTime,
+    F::SetContinuousStates,
+    F::GetDerivatives,
+    F::GetEventIndicators,
+    F::GetContinuousStates,
+    F::GetNominalsOfContinuousStates,
 ];
 
 impl Func {
@@ -103,7 +125,8 @@ impl Func {
             F::Terminate => Call::Terminate,
             F::Reset => Call::Reset,
             F::GetReal | F::GetInteger | F::GetBoolean | F::GetString => Call::Get,
-            F::SetReal | F::SetInteger | F::SetBoolean | F::SetString => Call::Set,
+            F::SetReal => Call::SetReal,
+            F::SetInteger | F::SetBoolean | F::SetString => Call::Set,
             F::GetFmuState
             | F::SetFmuState
             | F::FreeFmuState
@@ -120,6 +143,15 @@ impl Func {
             | F::GetIntegerStatus
             | F::GetBooleanStatus
             | F::GetStringStatus => Call::GetStatus,
+            F::EnterEventMode => Call::EnterEventMode,
+            F::NewDiscreteStates => Call::NewDiscreteStates,
+            F::EnterContinuousTimeMode => Call::EnterContinuousTimeMode,
+            F::CompletedIntegratorStep => Call::CompletedIntegratorStep,
+            F::SetTime => Call::SetTime,
+            F::SetContinuousStates => Call::SetContinuousStates,
+            F::GetDerivatives => Call::GetDerivatives,
+            F::GetEventIndicators | F::GetContinuousStates => Call::GetEventIndicators,
+            F::GetNominalsOfContinuousStates => Call::GetNominalsOfContinuousStates,
         })
     }
 }
@@ -150,7 +182,7 @@ pub fn allowed_somewhere(f: Func, states: u8) -> bool {
         None => true,
         Some(call) => STATES
             .iter()
-            .any(|s| states & bit(*s) != 0 && call.allowed_in(*s)),
+            .any(|s| states & bit(*s) != 0 && call.allowed_in(Interface::CoSimulation, *s)),
     }
 }
 
@@ -159,7 +191,7 @@ pub fn allowed_everywhere(f: Func, states: u8) -> bool {
         None => true,
         Some(call) => STATES
             .iter()
-            .all(|s| states & bit(*s) == 0 || call.allowed_in(*s)),
+            .all(|s| states & bit(*s) == 0 || call.allowed_in(Interface::CoSimulation, *s)),
     }
 }
 

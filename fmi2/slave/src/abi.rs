@@ -6,7 +6,7 @@ use super::Model;
 use super::instance::{Instance, Status, StatusKind};
 use super::logger::{Level, Logger};
 use super::registry::{self, Handle};
-use super::state::Call;
+use super::state::{Call, Interface};
 use fmi::fmi2::binding::*;
 use std::any::TypeId;
 use std::ffi::{CStr, c_char};
@@ -151,16 +151,29 @@ pub unsafe fn instantiate<M: Model>(
             );
             return std::ptr::null_mut();
         };
-        if fmu_type != fmi2Type_fmi2CoSimulation {
-            logger.log(
-                Level::Error,
-                &format!(
-                    "{f}: fmuType {fmu_type} requested; {} is Co-Simulation only",
-                    M::MODEL_IDENTIFIER
-                ),
-            );
-            return std::ptr::null_mut();
-        }
+        let interface = match fmu_type {
+            t if t == fmi2Type_fmi2CoSimulation => Interface::CoSimulation,
+            t if t == fmi2Type_fmi2ModelExchange && M::MODEL_EXCHANGE => Interface::ModelExchange,
+            t if t == fmi2Type_fmi2ModelExchange => {
+                logger.log(
+                    Level::Error,
+                    &format!(
+                        "{f}: fmuType fmi2ModelExchange requested; {} offers Co-Simulation only",
+                        M::MODEL_IDENTIFIER
+                    ),
+                );
+                return std::ptr::null_mut();
+            }
+            other => {
+                logger.log(
+                    Level::Error,
+                    &format!(
+                        "{f}: fmuType {other} is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)"
+                    ),
+                );
+                return std::ptr::null_mut();
+            }
+        };
         // SAFETY: as above.
         match unsafe { text(guid) } {
             Some(g) if g == M::GUID => {}
@@ -178,7 +191,8 @@ pub unsafe fn instantiate<M: Model>(
         }
         // The resource location (NULL, a file URI, %-encoded or not) is accepted as given:
         // these models need no resource files.
-        let c = Box::into_raw(Box::new(Instance::<M>::new(logger))) as fmi2Component;
+        let c = Box::into_raw(Box::new(Instance::<M>::with_interface(logger, interface)))
+            as fmi2Component;
         registry::issue(c as usize, TypeId::of::<M>(), Handle::Instance);
         c
     }));
@@ -622,8 +636,142 @@ pub unsafe fn no_status<M: Model>(
     }
 }
 
-/// Emits the complete set of FMI 2.0 common and Co-Simulation entry points for a model type,
-/// each checked against the `fmi` crate's binding type at compile time.
+/// `fmi2SetTime`.
+///
+/// # Safety
+/// `c` as for every function.
+pub unsafe fn set_time<M: Model>(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe { with::<M>(c, "fmi2SetTime", |i| i.set_time(time)) }
+}
+
+/// The functions that take a state-sized array (`fmi2SetContinuousStates` and the getters):
+/// checks the array, then `body` uses it.
+///
+/// # Safety
+/// FMI pointer contract: `x` NULL or `n` elements long.
+pub unsafe fn states_in<M: Model>(
+    c: fmi2Component,
+    f: &'static str,
+    x: *const fmi2Real,
+    n: usize,
+    body: fn(&mut Instance<M>, &[f64]) -> Status,
+) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match slice(x, n) {
+            Some(x) => body(inst, x),
+            None => null_argument(inst, f, "the array"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract: `x` NULL or `n` writable elements.
+pub unsafe fn states_out<M: Model>(
+    c: fmi2Component,
+    f: &'static str,
+    x: *mut fmi2Real,
+    n: usize,
+    body: fn(&mut Instance<M>, &mut [f64]) -> Status,
+) -> fmi2Status {
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| match slice_mut(x, n) {
+            Some(x) => body(inst, x),
+            None => null_argument(inst, f, "the array"),
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2NewDiscreteStates`.
+pub unsafe fn new_discrete_states<M: Model>(
+    c: fmi2Component,
+    info: *mut fmi2EventInfo,
+) -> fmi2Status {
+    let f = "fmi2NewDiscreteStates";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let Some(out) = info.as_mut() else {
+                return null_argument(inst, f, "fmi2eventInfo");
+            };
+            match inst.new_discrete_states() {
+                Ok(e) => {
+                    *out = fmi2EventInfo {
+                        newDiscreteStatesNeeded: e.new_discrete_states_needed as fmi2Boolean,
+                        terminateSimulation: e.terminate_simulation as fmi2Boolean,
+                        nominalsOfContinuousStatesChanged: e.nominals_changed as fmi2Boolean,
+                        valuesOfContinuousStatesChanged: e.values_changed as fmi2Boolean,
+                        nextEventTimeDefined: e.next_event_time.is_some() as fmi2Boolean,
+                        nextEventTime: e.next_event_time.unwrap_or(0.0),
+                    };
+                    Status::Ok
+                }
+                Err(status) => status,
+            }
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2CompletedIntegratorStep`.
+pub unsafe fn completed_integrator_step<M: Model>(
+    c: fmi2Component,
+    enter_event_mode: *mut fmi2Boolean,
+    terminate_simulation: *mut fmi2Boolean,
+) -> fmi2Status {
+    let f = "fmi2CompletedIntegratorStep";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            let (Some(event), Some(terminate)) =
+                (enter_event_mode.as_mut(), terminate_simulation.as_mut())
+            else {
+                return null_argument(inst, f, "enterEventMode or terminateSimulation");
+            };
+            let (status, e, t) = inst.completed_integrator_step();
+            if status <= Status::Warning {
+                *event = e as fmi2Boolean;
+                *terminate = t as fmi2Boolean;
+            }
+            status
+        })
+    }
+}
+
+/// # Safety
+/// FMI pointer contract for `fmi2GetDirectionalDerivative`.
+pub unsafe fn directional_derivative<M: Model>(
+    c: fmi2Component,
+    unknowns: *const fmi2ValueReference,
+    n_unknowns: usize,
+    knowns: *const fmi2ValueReference,
+    n_knowns: usize,
+    dv_known: *const fmi2Real,
+    dv_unknown: *mut fmi2Real,
+) -> fmi2Status {
+    let f = "fmi2GetDirectionalDerivative";
+    // SAFETY: by contract.
+    unsafe {
+        with::<M>(c, f, |inst| {
+            match (
+                slice(unknowns, n_unknowns),
+                slice(knowns, n_knowns),
+                slice(dv_known, n_knowns),
+                slice_mut(dv_unknown, n_unknowns),
+            ) {
+                (Some(u), Some(k), Some(dk), Some(du)) => inst.directional_derivative(u, k, dk, du),
+                _ => null_argument(inst, f, "vUnknown_ref, vKnown_ref, dvKnown or dvUnknown"),
+            }
+        })
+    }
+}
+
+/// Emits the complete set of FMI 2.0 entry points (common, Co-Simulation and Model Exchange)
+/// for a model type, each checked against the `fmi` crate's binding type at compile time. A
+/// model without Model Exchange answers its functions with `fmi2Error` and "not supported".
 #[macro_export]
 macro_rules! export_fmi2 {
     (@simple $name:ident, $ty:ident, $method:ident) => {
@@ -805,14 +953,16 @@ macro_rules! export_fmi2 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
                 c: fmi2Component,
-                _unknowns: *const fmi2ValueReference,
-                _n_unknowns: usize,
-                _knowns: *const fmi2ValueReference,
-                _n_knowns: usize,
-                _dv_known: *const fmi2Real,
-                _dv_unknown: *mut fmi2Real,
+                unknowns: *const fmi2ValueReference,
+                n_unknowns: usize,
+                knowns: *const fmi2ValueReference,
+                n_knowns: usize,
+                dv_known: *const fmi2Real,
+                dv_unknown: *mut fmi2Real,
             ) -> fmi2Status {
-                unsafe { abi::unsupported::<M>(c, "fmi2GetDirectionalDerivative", Call::GetDirectionalDerivative) }
+                unsafe {
+                    abi::directional_derivative::<M>(c, unknowns, n_unknowns, knowns, n_knowns, dv_known, dv_unknown)
+                }
             }
             const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
 
@@ -908,6 +1058,79 @@ macro_rules! export_fmi2 {
                 unsafe { abi::no_status::<M>(c, "fmi2GetStringStatus", s) }
             }
             const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+
+            // Model Exchange
+            $crate::export_fmi2!(@simple fmi2EnterEventMode, fmi2EnterEventModeTYPE, enter_event_mode);
+            $crate::export_fmi2!(@simple fmi2EnterContinuousTimeMode, fmi2EnterContinuousTimeModeTYPE, enter_continuous_time_mode);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(c: fmi2Component, info: *mut fmi2EventInfo) -> fmi2Status {
+                unsafe { abi::new_discrete_states::<M>(c, info) }
+            }
+            const _: fmi2NewDiscreteStatesTYPE = Some(fmi2NewDiscreteStates);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+                c: fmi2Component,
+                _no_set_prior: fmi2Boolean,
+                enter_event_mode: *mut fmi2Boolean,
+                terminate_simulation: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { abi::completed_integrator_step::<M>(c, enter_event_mode, terminate_simulation) }
+            }
+            const _: fmi2CompletedIntegratorStepTYPE = Some(fmi2CompletedIntegratorStep);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, time: fmi2Real) -> fmi2Status {
+                unsafe { abi::set_time::<M>(c, time) }
+            }
+            const _: fmi2SetTimeTYPE = Some(fmi2SetTime);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, n: usize) -> fmi2Status {
+                unsafe { abi::states_in::<M>(c, "fmi2SetContinuousStates", x, n, Instance::<M>::set_continuous_states) }
+            }
+            const _: fmi2SetContinuousStatesTYPE = Some(fmi2SetContinuousStates);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetDerivatives(c: fmi2Component, dx: *mut fmi2Real, n: usize) -> fmi2Status {
+                unsafe { abi::states_out::<M>(c, "fmi2GetDerivatives", dx, n, Instance::<M>::get_derivatives) }
+            }
+            const _: fmi2GetDerivativesTYPE = Some(fmi2GetDerivatives);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetEventIndicators(c: fmi2Component, z: *mut fmi2Real, n: usize) -> fmi2Status {
+                unsafe { abi::states_out::<M>(c, "fmi2GetEventIndicators", z, n, Instance::<M>::get_event_indicators) }
+            }
+            const _: fmi2GetEventIndicatorsTYPE = Some(fmi2GetEventIndicators);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, n: usize) -> fmi2Status {
+                unsafe { abi::states_out::<M>(c, "fmi2GetContinuousStates", x, n, Instance::<M>::get_continuous_states) }
+            }
+            const _: fmi2GetContinuousStatesTYPE = Some(fmi2GetContinuousStates);
+
+            /// # Safety
+            /// FMI 2.0 contract.
+            #[unsafe(no_mangle)]
+            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(c: fmi2Component, x: *mut fmi2Real, n: usize) -> fmi2Status {
+                unsafe { abi::states_out::<M>(c, "fmi2GetNominalsOfContinuousStates", x, n, Instance::<M>::get_nominals) }
+            }
+            const _: fmi2GetNominalsOfContinuousStatesTYPE = Some(fmi2GetNominalsOfContinuousStates);
         }
     };
 }

@@ -1,9 +1,10 @@
-//! One FMU instance: the model, its life-cycle state, its clock and its logger. Every FMI
-//! function is a method here, in safe Rust, that checks the call against the state machine,
-//! forwards to the model and turns its `Result` into a status and a log line.
+//! One FMU instance: the model, the interface it was instantiated for, its life-cycle state, its
+//! clock and its logger. Every FMI function is a method here, in safe Rust, that checks the call
+//! against the state machine, forwards to the model and turns its `Result` into a status and a
+//! log line.
 
 use super::logger::{Level, Logger};
-use super::state::{Call, State};
+use super::state::{Call, Interface, State};
 use super::variables::{self, Kind, SetPhase, ValueReference, Variable};
 use super::{Experiment, Model, ModelError, StepError, Store, snapshot};
 use super::{set_variable, stored_variable};
@@ -38,7 +39,8 @@ pub const TIME_TOLERANCE: f64 = 1e-10;
 /// spend its whole step budget.
 pub const MIN_TOLERANCE: f64 = 1e-14;
 
-/// What an FMU state holds: the instance's life cycle and clock, and the model's snapshot.
+/// What an FMU state holds: the instance's interface, life cycle and clock, and the model's
+/// snapshot.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct Frame<S> {
     /// [`State::code`] of the life-cycle state.
@@ -47,25 +49,44 @@ struct Frame<S> {
     elapsed: f64,
     stop_time: Option<f64>,
     tolerance: Option<f64>,
+    /// Saved by a Model Exchange instance (else Co-Simulation).
+    model_exchange: bool,
+    start_time: f64,
     model: S,
 }
 
 /// A decoded and checked FMU state.
 struct Saved<M> {
     state: State,
+    interface: Interface,
     time: f64,
     elapsed: f64,
     stop_time: Option<f64>,
     tolerance: Option<f64>,
+    start_time: f64,
     model: M,
+}
+
+/// What `fmi2NewDiscreteStates` reports (`fmi2EventInfo`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EventInfo {
+    pub new_discrete_states_needed: bool,
+    pub terminate_simulation: bool,
+    pub nominals_changed: bool,
+    pub values_changed: bool,
+    pub next_event_time: Option<f64>,
 }
 
 pub struct Instance<M: Model> {
     pub logger: Logger,
+    interface: Interface,
     state: State,
     model: M,
-    /// Time [s] of the last communication point, as the master counts it.
+    /// Time [s] of the last communication point (Co-Simulation) or the time the master set
+    /// (Model Exchange), as the master counts it.
     time: f64,
+    /// The experiment's start time [s] (`fmi2SetupExperiment`).
+    start_time: f64,
     /// Time [s] since the start time: the sum of the steps taken, which keeps the precision of
     /// each step however large the start time is.
     elapsed: f64,
@@ -77,12 +98,21 @@ pub struct Instance<M: Model> {
 }
 
 impl<M: Model> Instance<M> {
+    /// A Co-Simulation instance.
     pub fn new(logger: Logger) -> Self {
+        Self::with_interface(logger, Interface::CoSimulation)
+    }
+
+    /// An instance for `interface` (Model Exchange only for a model that offers it: see
+    /// `abi::instantiate`).
+    pub fn with_interface(logger: Logger, interface: Interface) -> Self {
         Instance {
             logger,
+            interface,
             state: State::Instantiated,
             model: M::new(),
             time: 0.0,
+            start_time: 0.0,
             elapsed: 0.0,
             stop_time: None,
             tolerance: None,
@@ -93,6 +123,15 @@ impl<M: Model> Instance<M> {
 
     pub fn state(&self) -> State {
         self.state
+    }
+
+    pub fn interface(&self) -> Interface {
+        self.interface
+    }
+
+    /// The model (for tests and benchmarks that look inside).
+    pub fn model(&self) -> &M {
+        &self.model
     }
 
     /// After a caught panic nothing but `fmi2FreeInstance` is allowed.
@@ -115,11 +154,25 @@ impl<M: Model> Instance<M> {
         if self.logger.wants(Level::Ok) {
             self.logger.log(Level::Ok, function);
         }
-        if call.allowed_in(self.state) {
-            Ok(())
-        } else {
-            Err(self.error(&format!("{function}: not allowed in state {}", self.state)))
+        if call.interface() == Some(Interface::ModelExchange) && !M::MODEL_EXCHANGE {
+            return Err(self.error(&format!(
+                "{function}: not supported by {}: it offers Co-Simulation only",
+                M::MODEL_IDENTIFIER
+            )));
         }
+        if call.allowed_in(self.interface, self.state) {
+            return Ok(());
+        }
+        let mut message = format!("{function}: not allowed in state {}", self.state);
+        if let Some(own) = call.interface()
+            && own != self.interface
+        {
+            message.push_str(&format!(
+                " of a {} instance: it is a {own} function",
+                self.interface
+            ));
+        }
+        Err(self.error(&message))
     }
 
     /// Answers for optional capabilities this FMU does not have.
@@ -183,6 +236,7 @@ impl<M: Model> Instance<M> {
         }
         self.tolerance = tolerance;
         self.time = start_time;
+        self.start_time = start_time;
         self.elapsed = 0.0;
         self.stop_time = stop_time;
         Status::Ok
@@ -213,7 +267,10 @@ impl<M: Model> Instance<M> {
         }
         match self.model.exit_initialization() {
             Ok(()) => {
-                self.state = State::StepComplete;
+                self.state = match self.interface {
+                    Interface::CoSimulation => State::StepComplete,
+                    Interface::ModelExchange => State::EventMode,
+                };
                 Status::Ok
             }
             // The instance stays in initialization mode so the master can correct the values.
@@ -237,6 +294,7 @@ impl<M: Model> Instance<M> {
         self.model = M::new();
         self.state = State::Instantiated;
         self.time = 0.0;
+        self.start_time = 0.0;
         self.elapsed = 0.0;
         self.stop_time = None;
         self.tolerance = None;
@@ -263,7 +321,8 @@ impl<M: Model> Instance<M> {
 
     fn set_phase(&self) -> SetPhase {
         match self.state {
-            State::StepComplete => SetPhase::Stepping,
+            State::StepComplete | State::EventMode => SetPhase::Stepping,
+            State::ContinuousTimeMode => SetPhase::ContinuousTime,
             _ => SetPhase::BeforeInitialized,
         }
     }
@@ -279,7 +338,12 @@ impl<M: Model> Instance<M> {
         valid: impl Fn(&T) -> bool,
         apply: impl Fn(&mut dyn Store, ValueReference, T) -> Option<Result<(), ModelError>>,
     ) -> Status {
-        if let Err(s) = self.check(Call::Set, function) {
+        let call = if family == Kind::Real {
+            Call::SetReal
+        } else {
+            Call::Set
+        };
+        if let Err(s) = self.check(call, function) {
             return s;
         }
         let phase = self.set_phase();
@@ -349,7 +413,13 @@ impl<M: Model> Instance<M> {
             values,
             |m, vr| match stored_variable(m, |s| s.get_real(vr)) {
                 Some(x) => Ok(x),
-                None => m.get_real_output(vr),
+                None => match M::DERIVATIVES.iter().position(|&d| d == vr) {
+                    Some(i) => {
+                        let mut dx = vec![0.0; M::DERIVATIVES.len()];
+                        m.derivatives(&mut dx).map(|()| dx[i])
+                    }
+                    None => m.get_real_output(vr),
+                },
             },
         )
     }
@@ -502,6 +572,8 @@ impl<M: Model> Instance<M> {
             elapsed: self.elapsed,
             stop_time: self.stop_time,
             tolerance: self.tolerance,
+            model_exchange: self.interface == Interface::ModelExchange,
+            start_time: self.start_time,
             model: self.model.snapshot(),
         };
         snapshot::frame(M::MODEL_IDENTIFIER, M::GUID, &frame)
@@ -535,6 +607,30 @@ impl<M: Model> Instance<M> {
         {
             return Err(ModelError(format!("FMU state holds the stop time {stop}")));
         }
+        if !frame.start_time.is_finite() {
+            return Err(ModelError(format!(
+                "FMU state holds the start time {}",
+                frame.start_time
+            )));
+        }
+        let interface = if frame.model_exchange {
+            Interface::ModelExchange
+        } else {
+            Interface::CoSimulation
+        };
+        if interface == Interface::ModelExchange && !M::MODEL_EXCHANGE {
+            return Err(ModelError(format!(
+                "FMU state claims a Model Exchange instance, which {} does not offer",
+                M::MODEL_IDENTIFIER
+            )));
+        }
+        if let Some(own) = state.interface()
+            && own != interface
+        {
+            return Err(ModelError(format!(
+                "FMU state holds the life-cycle state {state}, which a {interface} instance never is in"
+            )));
+        }
         if let Some(tol) = frame.tolerance
             && !(tol.is_finite() && (MIN_TOLERANCE..1.0).contains(&tol))
         {
@@ -548,7 +644,11 @@ impl<M: Model> Instance<M> {
         }
         let stepping = matches!(
             state,
-            State::StepComplete | State::StepFailed | State::Terminated
+            State::StepComplete
+                | State::StepFailed
+                | State::Terminated
+                | State::EventMode
+                | State::ContinuousTimeMode
         );
         if model.initialized() != stepping {
             return Err(ModelError(format!(
@@ -562,10 +662,12 @@ impl<M: Model> Instance<M> {
         }
         Ok(Saved {
             state,
+            interface,
             time: frame.time,
             elapsed: frame.elapsed,
             stop_time: frame.stop_time,
             tolerance: frame.tolerance,
+            start_time: frame.start_time,
             model,
         })
     }
@@ -576,12 +678,17 @@ impl<M: Model> Instance<M> {
             return s;
         }
         match Self::decode(bytes) {
+            Ok(saved) if saved.interface != self.interface => self.error(&format!(
+                "{function}: the FMU state was saved by a {} instance, and this one is {}; the instance keeps its state",
+                saved.interface, self.interface
+            )),
             Ok(saved) => {
                 self.state = saved.state;
                 self.time = saved.time;
                 self.elapsed = saved.elapsed;
                 self.stop_time = saved.stop_time;
                 self.tolerance = saved.tolerance;
+                self.start_time = saved.start_time;
                 self.model = saved.model;
                 Status::Ok
             }
@@ -639,6 +746,247 @@ impl<M: Model> Instance<M> {
         self.error(&format!(
             "{function}: {kind:?} is not available: this slave steps synchronously and never returns fmi2Pending"
         ))
+    }
+
+    // ----------------------------------------------------------------------------------------
+    // Model Exchange (standard §3.2): the master integrates the states; the model gives their
+    // derivatives. These models have no events: event mode only passes through.
+    // ----------------------------------------------------------------------------------------
+
+    pub fn enter_event_mode(&mut self) -> Status {
+        if let Err(s) = self.check(Call::EnterEventMode, "fmi2EnterEventMode") {
+            return s;
+        }
+        self.state = State::EventMode;
+        Status::Ok
+    }
+
+    /// `fmi2NewDiscreteStates`: there are no discrete states, no time events and no state
+    /// events, so one call ends the event iteration.
+    pub fn new_discrete_states(&mut self) -> Result<EventInfo, Status> {
+        self.check(Call::NewDiscreteStates, "fmi2NewDiscreteStates")?;
+        Ok(EventInfo::default())
+    }
+
+    pub fn enter_continuous_time_mode(&mut self) -> Status {
+        let f = "fmi2EnterContinuousTimeMode";
+        if let Err(s) = self.check(Call::EnterContinuousTimeMode, f) {
+            return s;
+        }
+        self.state = State::ContinuousTimeMode;
+        Status::Ok
+    }
+
+    /// `fmi2CompletedIntegratorStep`: the model watches what deserves a warning; it never asks
+    /// for event mode or the end of the simulation. Returns (status, enterEventMode,
+    /// terminateSimulation).
+    pub fn completed_integrator_step(&mut self) -> (Status, bool, bool) {
+        let f = "fmi2CompletedIntegratorStep";
+        if let Err(s) = self.check(Call::CompletedIntegratorStep, f) {
+            return (s, false, false);
+        }
+        self.warnings.clear();
+        self.model
+            .completed_integrator_step(self.elapsed, &mut self.warnings);
+        let mut status = Status::Ok;
+        for w in &self.warnings {
+            self.logger.log(Level::Warning, &format!("{f}: {w}"));
+            status = Status::Warning;
+        }
+        (status, false, false)
+    }
+
+    /// `fmi2SetTime`: any finite time from the start time on (an integrator may go back within
+    /// a step it retries).
+    pub fn set_time(&mut self, time: f64) -> Status {
+        let f = "fmi2SetTime";
+        if let Err(s) = self.check(Call::SetTime, f) {
+            return s;
+        }
+        if !time.is_finite() {
+            return self.error(&format!("{f}: time = {time} is not a time"));
+        }
+        if time < self.start_time {
+            return self.error(&format!(
+                "{f}: time = {time:e} s is before startTime = {:e} s",
+                self.start_time
+            ));
+        }
+        self.time = time;
+        self.elapsed = time - self.start_time;
+        Status::Ok
+    }
+
+    /// Checks the length of a state vector.
+    fn check_states(&self, function: &str, n: usize) -> Result<(), Status> {
+        if n == M::STATES.len() {
+            Ok(())
+        } else {
+            Err(self.error(&format!(
+                "{function}: nx = {n}, but {} has {} continuous states",
+                M::MODEL_IDENTIFIER,
+                M::STATES.len()
+            )))
+        }
+    }
+
+    /// The name of state `i` (for messages).
+    fn state_name(i: usize) -> &'static str {
+        M::STATES
+            .get(i)
+            .and_then(|&vr| variables::find_indexed(M::VARIABLES, M::VR_INDEX, vr))
+            .map_or("?", |v| v.name)
+    }
+
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Status {
+        let f = "fmi2SetContinuousStates";
+        if let Err(s) = self.check(Call::SetContinuousStates, f) {
+            return s;
+        }
+        if let Err(s) = self.check_states(f, x.len()) {
+            return s;
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return self.error(&format!(
+                "{f}: '{}' = {} refused: not a finite number; the states keep their values",
+                Self::state_name(i),
+                x[i]
+            ));
+        }
+        match self.model.set_continuous_states(x) {
+            Ok(()) => Status::Ok,
+            Err(e) => self.error(&format!("{f}: {e}; the states keep their values")),
+        }
+    }
+
+    pub fn get_continuous_states(&mut self, x: &mut [f64]) -> Status {
+        let f = "fmi2GetContinuousStates";
+        if let Err(s) = self.check(Call::GetEventIndicators, f) {
+            return s;
+        }
+        if let Err(s) = self.check_states(f, x.len()) {
+            return s;
+        }
+        self.model.continuous_states(x);
+        Status::Ok
+    }
+
+    /// `fmi2GetDerivatives`; `fmi2Discard` (with the model's reason) where the derivatives
+    /// cannot be computed, the instance unchanged.
+    pub fn get_derivatives(&mut self, dx: &mut [f64]) -> Status {
+        let f = "fmi2GetDerivatives";
+        if let Err(s) = self.check(Call::GetDerivatives, f) {
+            return s;
+        }
+        if let Err(s) = self.check_states(f, dx.len()) {
+            return s;
+        }
+        match self.model.derivatives(dx) {
+            Ok(()) => Status::Ok,
+            Err(e) => {
+                self.logger.log(
+                    Level::Discard,
+                    &format!("{f}: at t = {:e} s: {e}", self.time),
+                );
+                Status::Discard
+            }
+        }
+    }
+
+    /// `fmi2GetEventIndicators`: these models declare none.
+    pub fn get_event_indicators(&mut self, z: &mut [f64]) -> Status {
+        let f = "fmi2GetEventIndicators";
+        if let Err(s) = self.check(Call::GetEventIndicators, f) {
+            return s;
+        }
+        if !z.is_empty() {
+            return self.error(&format!(
+                "{f}: ni = {}, but {} declares numberOfEventIndicators = 0",
+                z.len(),
+                M::MODEL_IDENTIFIER
+            ));
+        }
+        Status::Ok
+    }
+
+    pub fn get_nominals(&mut self, nominals: &mut [f64]) -> Status {
+        let f = "fmi2GetNominalsOfContinuousStates";
+        if let Err(s) = self.check(Call::GetNominalsOfContinuousStates, f) {
+            return s;
+        }
+        if let Err(s) = self.check_states(f, nominals.len()) {
+            return s;
+        }
+        self.model.nominals(nominals);
+        Status::Ok
+    }
+
+    /// `fmi2GetDirectionalDerivative`: dv_unknown = J dv_known with J the partial derivatives
+    /// of the unknowns (outputs, state derivatives) with respect to the knowns (continuous
+    /// states, inputs) at the current state, from the model's exact partials.
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[ValueReference],
+        knowns: &[ValueReference],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Status {
+        let f = "fmi2GetDirectionalDerivative";
+        if let Err(s) = self.check(Call::GetDirectionalDerivative, f) {
+            return s;
+        }
+        if !M::PROVIDES_DIRECTIONAL_DERIVATIVE {
+            return self.error(&format!("{f}: not supported by {}", M::MODEL_IDENTIFIER));
+        }
+        for &vr in unknowns {
+            let var = match self.lookup(f, vr, Kind::Real) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if var.causality != super::Causality::Output && !M::DERIVATIVES.contains(&vr) {
+                return self.error(&format!(
+                    "{f}: unknown '{}' (value reference {vr}) is neither an output nor a state derivative",
+                    var.name
+                ));
+            }
+        }
+        for (&vr, dv) in knowns.iter().zip(dv_known) {
+            let var = match self.lookup(f, vr, Kind::Real) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if var.causality != super::Causality::Input && !M::STATES.contains(&vr) {
+                return self.error(&format!(
+                    "{f}: known '{}' (value reference {vr}) is neither a continuous state nor an input",
+                    var.name
+                ));
+            }
+            if !dv.is_finite() {
+                return self.error(&format!(
+                    "{f}: the seed of '{}' = {dv} is not a finite number",
+                    var.name
+                ));
+            }
+        }
+        let mut out = vec![0.0; unknowns.len()];
+        for (o, &u) in out.iter_mut().zip(unknowns) {
+            for (&k, &dv) in knowns.iter().zip(dv_known) {
+                match self.model.partial_derivative(u, k) {
+                    Ok(d) => *o += d * dv,
+                    Err(e) => return self.error(&format!("{f}: {e}")),
+                }
+            }
+        }
+        if let Some(i) = out.iter().position(|d| !d.is_finite()) {
+            let name = variables::find_indexed(M::VARIABLES, M::VR_INDEX, unknowns[i])
+                .map_or("?", |v| v.name);
+            return self.error(&format!(
+                "{f}: the directional derivative of '{name}' = {} overflows with these seeds",
+                out[i]
+            ));
+        }
+        dv_unknown.copy_from_slice(&out);
+        Status::Ok
     }
 }
 

@@ -1,11 +1,14 @@
-//! The one FMI 2.0 Co-Simulation layer, shared by every FMU of this product.
+//! The one FMI 2.0 layer, Co-Simulation and Model Exchange, shared by every FMU of this product.
 //!
 //! A model implements the safe [`Model`] trait: typed parameters and inputs (generated from its
 //! model description by `fmi2_codegen`), the rules its parameters obey, its outputs, its step
-//! and a serde-derived snapshot of its state. This layer owns everything FMI: the C entry points
-//! ([`export_fmi2!`]), the instance life cycle and its state machine ([`state`]), the rules for
-//! setting variables ([`variables`]), time keeping, logging through the master's callback
-//! ([`logger`]), FMU-state framing ([`snapshot`]) and the panic firewall ([`abi`]).
+//! and a serde-derived snapshot of its state. A model whose description declares
+//! `<ModelExchange>` and continuous states adds a few methods (its states, their derivatives;
+//! partial derivatives for `providesDirectionalDerivative`), and the same binary serves both
+//! interfaces. This layer owns everything FMI: the C entry points ([`export_fmi2!`]), the
+//! instance life cycles and their state machine ([`state`]), the rules for setting variables
+//! ([`variables`]), time keeping, logging through the master's callback ([`logger`]), FMU-state
+//! framing ([`snapshot`]) and the panic firewall ([`abi`]).
 
 pub mod abi;
 pub mod instance;
@@ -32,6 +35,10 @@ macro_rules! model_interface {
         const VR_INDEX: &'static [u16] = $interface::VR_INDEX;
         const LOG_CATEGORIES: &'static [&'static str] = $interface::LOG_CATEGORIES;
         const DEFAULT_TOLERANCE: f64 = $interface::DEFAULT_TOLERANCE;
+        const MODEL_EXCHANGE: bool = $interface::MODEL_EXCHANGE;
+        const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = $interface::PROVIDES_DIRECTIONAL_DERIVATIVE;
+        const STATES: &'static [$crate::ValueReference] = $interface::STATES;
+        const DERIVATIVES: &'static [$crate::ValueReference] = $interface::DERIVATIVES;
     };
 }
 
@@ -121,6 +128,19 @@ pub trait Model: Sized + Send + 'static {
     const LOG_CATEGORIES: &'static [&'static str];
     /// The tolerance used when `fmi2SetupExperiment` defines none.
     const DEFAULT_TOLERANCE: f64;
+    /// Whether the model description offers Model Exchange; the model then implements
+    /// [`continuous_states`](Model::continuous_states),
+    /// [`set_continuous_states`](Model::set_continuous_states) and
+    /// [`derivatives`](Model::derivatives).
+    const MODEL_EXCHANGE: bool = false;
+    /// `providesDirectionalDerivative`; the model then implements
+    /// [`partial_derivative`](Model::partial_derivative).
+    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
+    /// The continuous states' value references (Real variables), in the order of the state
+    /// vector of `fmi2GetContinuousStates`.
+    const STATES: &'static [ValueReference] = &[];
+    /// The value reference of each state's derivative, in the same order.
+    const DERIVATIVES: &'static [ValueReference] = &[];
 
     /// The parameters (generated from the model description).
     type Parameters: Store + Clone;
@@ -179,6 +199,53 @@ pub trait Model: Sized + Send + 'static {
         h: f64,
         warnings: &mut Vec<String>,
     ) -> Result<(), StepError>;
+
+    /// Model Exchange: the continuous states, in the order of [`STATES`](Model::STATES)
+    /// (`x.len()` is their number).
+    fn continuous_states(&self, _x: &mut [f64]) {}
+
+    /// Model Exchange: takes new continuous states (finite: the layer has checked them); until
+    /// initialization ends they are the initial state. On error the model must be unchanged.
+    fn set_continuous_states(&mut self, _x: &[f64]) -> Result<(), ModelError> {
+        Err(ModelError(format!(
+            "{} has no continuous states",
+            Self::MODEL_IDENTIFIER
+        )))
+    }
+
+    /// Model Exchange: the states' derivatives at the current states and inputs, in the order
+    /// of [`DERIVATIVES`](Model::DERIVATIVES). An error means they cannot be computed at this
+    /// state (beyond the model's range, say): `fmi2Discard`, and the integrator retries with a
+    /// smaller step.
+    fn derivatives(&mut self, _dx: &mut [f64]) -> Result<(), ModelError> {
+        Err(ModelError(format!(
+            "{} has no continuous states",
+            Self::MODEL_IDENTIFIER
+        )))
+    }
+
+    /// Model Exchange: the states' nominal magnitudes (default 1, as the standard's).
+    fn nominals(&self, nominals: &mut [f64]) {
+        nominals.fill(1.0);
+    }
+
+    /// Model Exchange: an integrator step was accepted at `since_start` [s] after the start;
+    /// what deserves a warning (as in [`do_step`](Model::do_step)) goes to `warnings`.
+    fn completed_integrator_step(&mut self, _since_start: f64, _warnings: &mut Vec<String>) {}
+
+    /// The partial derivative ∂`unknown`/∂`known` at the current state: `unknown` an output
+    /// or a state derivative, `known` a continuous state or an input (the layer has checked
+    /// that they are). For `providesDirectionalDerivative`.
+    fn partial_derivative(
+        &mut self,
+        _unknown: ValueReference,
+        _known: ValueReference,
+    ) -> Result<f64, ModelError> {
+        Err(ModelError(format!(
+            "{} provides no directional derivatives",
+            Self::MODEL_IDENTIFIER
+        )))
+    }
 }
 
 /// Sets one variable of a model through its stores: an input at once, a parameter on a copy

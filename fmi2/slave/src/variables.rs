@@ -93,8 +93,10 @@ pub struct Variable {
 pub enum SetPhase {
     /// `instantiated` or `initializationMode`.
     BeforeInitialized,
-    /// `stepComplete`.
+    /// `stepComplete` (Co-Simulation) or `eventMode` (Model Exchange).
     Stepping,
+    /// `continuousTimeMode` (Model Exchange): only continuous inputs change.
+    ContinuousTime,
 }
 
 impl Variable {
@@ -104,7 +106,14 @@ impl Variable {
             (_, Variability::Constant) => Some("it is a constant"),
             (Causality::Output | Causality::CalculatedParameter | Causality::Local, _)
             | (Causality::Independent, _) => Some("its causality does not allow setting it"),
+            (Causality::Input, Variability::Continuous) => None,
+            (Causality::Input, _) if phase == SetPhase::ContinuousTime => {
+                Some("only continuous inputs change in continuous-time mode")
+            }
             (Causality::Input, _) => None,
+            (Causality::Parameter, _) if phase == SetPhase::ContinuousTime => {
+                Some("parameters change only in event mode or before initialization ends")
+            }
             (Causality::Parameter, Variability::Tunable) => None,
             (Causality::Parameter, _) if phase == SetPhase::BeforeInitialized => None,
             (Causality::Parameter, _) => {

@@ -238,6 +238,16 @@ impl Fuzzer {
             | F::GetIntegerStatus
             | F::GetBooleanStatus
             | F::GetStringStatus => self.status(k, i, f),
+            F::EnterEventMode
+            | F::NewDiscreteStates
+            | F::EnterContinuousTimeMode
+            | F::CompletedIntegratorStep
+            | F::SetTime
+            | F::SetContinuousStates
+            | F::GetDerivatives
+            | F::GetEventIndicators
+            | F::GetContinuousStates
+            | F::GetNominalsOfContinuousStates => self.model_exchange(k, i, f),
         }
     }
 
@@ -291,6 +301,9 @@ impl Fuzzer {
                 (F::Terminate, 0.3),
                 (F::Reset, 0.3),
                 (F::SetDebugLogging, 0.2),
+                (F::GetDirectionalDerivative, 1.0),
+                (F::GetDerivatives, 0.2),
+                (F::SetTime, 0.2),
             ],
             Some(State::StepFailed) => &[
                 (F::GetReal, 3.0),
@@ -315,6 +328,8 @@ impl Fuzzer {
                 (F::SetFmuState, 1.0),
             ],
             Some(State::Fatal) => &[(F::FreeInstance, 1.0)],
+            // Model Exchange states: these instances are Co-Simulation ones
+            Some(State::EventMode | State::ContinuousTimeMode) => &[(F::Reset, 1.0)],
             None => &[(F::GetRealStatus, 3.0), (F::Reset, 1.0), (F::GetReal, 1.0)],
         };
         let weights: Vec<f64> = table.iter().map(|(_, w)| *w).collect();

@@ -1,11 +1,14 @@
-//! The other calls: the derivative functions these FMUs do not offer (always fmi2Error),
-//! fmi2GetXxxStatus, and every function with a NULL instance.
+//! The other calls: the derivative functions (directional derivatives, offered by the plant;
+//! input and output derivatives, offered by neither: always fmi2Error), the Model Exchange
+//! functions on these Co-Simulation instances (always fmi2Error), fmi2GetXxxStatus, and every
+//! function with a NULL instance.
 
 use super::Fuzzer;
 use crate::rules::{ERROR, FUNCS, Func, Func as F, OK, STATUS_NAMES, exact};
+use crate::values::weird_real;
 use fmi2_slave::fmi::fmi2::binding::{
-    self as fmi2, fmi2Boolean, fmi2Byte, fmi2Component, fmi2FMUstate, fmi2Integer, fmi2Real,
-    fmi2Status, fmi2String,
+    self as fmi2, fmi2Boolean, fmi2Byte, fmi2Component, fmi2EventInfo, fmi2FMUstate, fmi2Integer,
+    fmi2Real, fmi2Status, fmi2String,
 };
 use std::ffi::c_char;
 use std::ptr::{null, null_mut};
@@ -13,6 +16,9 @@ use std::time::Instant;
 
 impl Fuzzer {
     pub(super) fn derivatives(&mut self, k: usize, i: usize, f: Func) {
+        if f == F::GetDirectionalDerivative && k == 0 && self.rng.chance(0.6) {
+            return self.directional_derivative(k, i);
+        }
         let (c, states) = (self.sides[k].insts[i].c, self.sides[k].insts[i].states);
         let vrs = [1u32, 2];
         let orders = [1 as fmi2Integer, 1];
@@ -51,8 +57,113 @@ impl Fuzzer {
             }
         };
         self.after(k, f, status, t0.elapsed(), String::new());
-        // Not offered (providesDirectionalDerivative = false, maxOutputDerivativeOrder = 0,
-        // canInterpolateInputs = false): always fmi2Error.
+        // Not offered (maxOutputDerivativeOrder = 0, canInterpolateInputs = false; the
+        // controller's providesDirectionalDerivative = false): always fmi2Error. The plant's
+        // directional derivatives take no input (F, value reference 1) as an unknown: with
+        // n = 0 there is nothing to refuse.
+        let offered = f == F::GetDirectionalDerivative && k == 0 && n == 0;
+        self.expect(f, status, states, !offered, offered);
+    }
+
+    /// The plant's directional derivatives with outputs and state derivatives as unknowns and
+    /// x, v, F as knowns (sometimes an unknown or a known that is none, or a seed that is not
+    /// finite): fmi2Error where not allowed or refused, and finite values when fmi2OK.
+    fn directional_derivative(&mut self, k: usize, i: usize) {
+        let f = F::GetDirectionalDerivative;
+        let (c, states) = (self.sides[k].insts[i].c, self.sides[k].insts[i].states);
+        const UNKNOWNS: [u32; 8] = [2, 3, 4, 5, 6, 7, 8, 9];
+        const KNOWNS: [u32; 3] = [1, 2, 3];
+        let nu = 1 + self.rng.below(4);
+        let nk = 1 + self.rng.below(3);
+        let mut unknowns: Vec<u32> = (0..nu).map(|_| *self.rng.pick(&UNKNOWNS)).collect();
+        let mut knowns: Vec<u32> = (0..nk).map(|_| *self.rng.pick(&KNOWNS)).collect();
+        let mut seeds: Vec<f64> = (0..nk).map(|_| self.rng.below(5) as f64 - 2.0).collect();
+        let mut bad = false;
+        match self.rng.below(10) {
+            0 => {
+                unknowns[0] = *self.rng.pick(&[1, 10, 22, 99, u32::MAX]);
+                bad = true;
+            }
+            1 => {
+                knowns[0] = *self.rng.pick(&[4, 8, 11, 99, u32::MAX]);
+                bad = true;
+            }
+            2 => {
+                seeds[0] = weird_real(&mut self.rng);
+                bad = !seeds[0].is_finite();
+            }
+            _ => {}
+        }
+        let mut out = vec![f64::NAN; nu];
+        let what = format!("unknowns {unknowns:?} knowns {knowns:?} seeds {seeds:?}");
+        self.before(k, f, &what);
+        let t0 = Instant::now();
+        // SAFETY: each array has the length passed with it.
+        let status = unsafe {
+            self.sides[k].lib.fmi2GetDirectionalDerivative(
+                c,
+                unknowns.as_ptr(),
+                nu,
+                knowns.as_ptr(),
+                nk,
+                seeds.as_ptr(),
+                out.as_mut_ptr(),
+            )
+        };
+        self.after(k, f, status, t0.elapsed(), what);
+        self.expect(f, status, states, bad, false);
+        if status == OK && out.iter().any(|v| !v.is_finite()) {
+            self.violation(format!(
+                "fmi2GetDirectionalDerivative returned fmi2OK with {out:?}"
+            ));
+        }
+    }
+
+    /// A Model Exchange function on a Co-Simulation instance: fmi2Error in every state (the
+    /// controller: not supported at all), with arguments that would be valid for Model
+    /// Exchange, or NULL arrays.
+    pub(super) fn model_exchange(&mut self, k: usize, i: usize, f: Func) {
+        let (c, states) = (self.sides[k].insts[i].c, self.sides[k].insts[i].states);
+        let n = if self.rng.chance(0.8) {
+            2
+        } else {
+            self.rng.below(4)
+        };
+        let null = self.rng.chance(0.1);
+        let mut x = [1e-6 as fmi2Real, 0.1, 0.0, 0.0];
+        let x_ptr = if null { null_mut() } else { x.as_mut_ptr() };
+        let mut info = fmi2EventInfo {
+            newDiscreteStatesNeeded: 0,
+            terminateSimulation: 0,
+            nominalsOfContinuousStatesChanged: 0,
+            valuesOfContinuousStatesChanged: 0,
+            nextEventTimeDefined: 0,
+            nextEventTime: 0.0,
+        };
+        let (mut event, mut terminate) = (0 as fmi2Boolean, 0 as fmi2Boolean);
+        let time = weird_real(&mut self.rng);
+        let what = format!("n {n}{}", if null { ", NULL" } else { "" });
+        self.before(k, f, &what);
+        let t0 = Instant::now();
+        let lib = &self.sides[k].lib;
+        // SAFETY: arrays of 4 elements (n <= 3) or NULL; the other pointers are valid.
+        let status = unsafe {
+            match f {
+                F::EnterEventMode => lib.fmi2EnterEventMode(c),
+                F::NewDiscreteStates => lib.fmi2NewDiscreteStates(c, &mut info),
+                F::EnterContinuousTimeMode => lib.fmi2EnterContinuousTimeMode(c),
+                F::CompletedIntegratorStep => {
+                    lib.fmi2CompletedIntegratorStep(c, 1, &mut event, &mut terminate)
+                }
+                F::SetTime => lib.fmi2SetTime(c, time),
+                F::SetContinuousStates => lib.fmi2SetContinuousStates(c, x_ptr, n),
+                F::GetDerivatives => lib.fmi2GetDerivatives(c, x_ptr, n),
+                F::GetEventIndicators => lib.fmi2GetEventIndicators(c, x_ptr, n),
+                F::GetContinuousStates => lib.fmi2GetContinuousStates(c, x_ptr, n),
+                _ => lib.fmi2GetNominalsOfContinuousStates(c, x_ptr, n),
+            }
+        };
+        self.after(k, f, status, t0.elapsed(), what);
         self.expect(f, status, states, true, false);
     }
 
@@ -210,7 +321,23 @@ impl Fuzzer {
                 F::GetRealStatus => lib.fmi2GetRealStatus(c, 2, &mut real),
                 F::GetIntegerStatus => lib.fmi2GetIntegerStatus(c, 0, int.as_mut_ptr()),
                 F::GetBooleanStatus => lib.fmi2GetBooleanStatus(c, 3, int.as_mut_ptr()),
-                _ => lib.fmi2GetStringStatus(c, 0, strs.as_mut_ptr()),
+                F::GetStringStatus => lib.fmi2GetStringStatus(c, 0, strs.as_mut_ptr()),
+                F::EnterEventMode => lib.fmi2EnterEventMode(c),
+                F::NewDiscreteStates => {
+                    let mut info = std::mem::zeroed::<fmi2EventInfo>();
+                    lib.fmi2NewDiscreteStates(c, &mut info)
+                }
+                F::EnterContinuousTimeMode => lib.fmi2EnterContinuousTimeMode(c),
+                F::CompletedIntegratorStep => {
+                    let (mut e, mut t) = (0, 0);
+                    lib.fmi2CompletedIntegratorStep(c, 1, &mut e, &mut t)
+                }
+                F::SetTime => lib.fmi2SetTime(c, 0.0),
+                F::SetContinuousStates => lib.fmi2SetContinuousStates(c, &real, 1),
+                F::GetDerivatives => lib.fmi2GetDerivatives(c, &mut real, 1),
+                F::GetEventIndicators => lib.fmi2GetEventIndicators(c, &mut real, 1),
+                F::GetContinuousStates => lib.fmi2GetContinuousStates(c, &mut real, 1),
+                _ => lib.fmi2GetNominalsOfContinuousStates(c, &mut real, 1),
             }
         };
         self.after(k, f, status, t0.elapsed(), "instance NULL".into());

@@ -161,7 +161,13 @@ impl Fuzzer {
                 exact(states),
                 Some(State::StepComplete | State::StepFailed | State::Terminated)
             );
-        let must_pass = n == 0 || (plant_after_init && !wrong && !bad_pointer);
+        // The state derivatives (locals) are refused where they overflow (a force near 1e300 N).
+        let derivative = vrs.iter().any(|&vr| {
+            self.sides[k]
+                .var(vr)
+                .is_some_and(|v| v.causality == Causality::Local)
+        });
+        let must_pass = n == 0 || (plant_after_init && !wrong && !bad_pointer && !derivative);
         self.expect(f, status, states, wrong || bad_pointer, must_pass);
         if status != OK && status != WARNING {
             return None;
