@@ -2,12 +2,22 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="CompliantMechanism"
-  guid="{6f1c2a9e-4b7d-4c1e-9a53-0c2d8e71b4a1}"
+  guid="{3b8e5d20-7c41-4f6a-b2d9-5e1a0c9f7d63}"
   description="MEMS compliant folded-beam (double parallel arm) suspension with exact elastica stiffness, lumped mass-damper shuttle and slider-crank output (Tekes, Sonmez, Guvenc, Mech. Mach. Theory 45 (2010))"
   generationTool="compliant_fmu (Rust)"
   version="0.1.0"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
+
+  <ModelExchange
+    modelIdentifier="CompliantMechanism"
+    needsExecutionTool="false"
+    completedIntegratorStepNotNeeded="false"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="true"/>
 
   <CoSimulation
     modelIdentifier="CompliantMechanism"
@@ -20,11 +30,12 @@
     canNotUseMemoryManagementFunctions="true"
     canGetAndSetFMUstate="true"
     canSerializeFMUstate="true"
-    providesDirectionalDerivative="false"/>
+    providesDirectionalDerivative="true"/>
 
   <UnitDefinitions>
     <Unit name="m"><BaseUnit m="1"/><DisplayUnit name="µm" factor="1e6"/></Unit>
     <Unit name="m/s"><BaseUnit m="1" s="-1"/></Unit>
+    <Unit name="m/s2"><BaseUnit m="1" s="-2"/></Unit>
     <Unit name="rad"><BaseUnit rad="1"/><DisplayUnit name="deg" factor="57.29577951308232"/></Unit>
     <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/><DisplayUnit name="µN" factor="1e6"/></Unit>
     <Unit name="Pa"><BaseUnit kg="1" m="-1" s="-2"/><DisplayUnit name="MPa" factor="1e-6"/></Unit>
@@ -98,17 +109,25 @@
       <Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 22 --> <ScalarVariable name="sigma_ult" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="ultimate tensile strength (polysilicon); a warning is logged beyond it">
       <Real unit="Pa" displayUnit="MPa" start="9.3e8" min="0"/></ScalarVariable>
+    <!-- 23 --> <ScalarVariable name="der(x)" valueReference="8" causality="local" variability="continuous" initial="calculated" description="state derivative dx/dt = v (Model Exchange)">
+      <Real unit="m/s" derivative="2"/></ScalarVariable>
+    <!-- 24 --> <ScalarVariable name="der(v)" valueReference="9" causality="local" variability="continuous" initial="calculated" description="state derivative dv/dt = (F - c v - F_spring(x)) / m (Model Exchange)">
+      <Real unit="m/s2" derivative="3"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
     <Outputs>
-      <Unknown index="2" dependencies=""/>
-      <Unknown index="3" dependencies=""/>
-      <Unknown index="4" dependencies=""/>
-      <Unknown index="5" dependencies=""/>
-      <Unknown index="6" dependencies=""/>
-      <Unknown index="7" dependencies=""/>
+      <Unknown index="2" dependencies="2"/>
+      <Unknown index="3" dependencies="3"/>
+      <Unknown index="4" dependencies="2"/>
+      <Unknown index="5" dependencies="2"/>
+      <Unknown index="6" dependencies="2"/>
+      <Unknown index="7" dependencies="2"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="23" dependencies="3"/>
+      <Unknown index="24" dependencies="1 2 3"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="2" dependencies="20"/>
       <Unknown index="3" dependencies="21"/>
@@ -116,6 +135,8 @@
       <Unknown index="5" dependencies="10 11 12 14 15 16 20"/>
       <Unknown index="6" dependencies="12 14 20"/>
       <Unknown index="7" dependencies="10 12 13 14 16 20"/>
+      <Unknown index="23" dependencies="21"/>
+      <Unknown index="24" dependencies="1 8 9 10 11 12 14 15 16 20 21"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -19,8 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi1 import FMICallException
+from fmpy.fmi1 import FMICallException, printLogMessage
+from fmpy.logging import addLoggerProxy
 from fmpy.fmi2 import (
+    FMU2Model,
     FMU2Slave,
     fmi2Boolean,
     fmi2CallbackAllocateMemoryTYPE,
@@ -110,9 +112,11 @@ class Library:
 
 
 class Instance:
-    """One fmi2Component of a Library, with its own logger callback capturing every line."""
+    """One fmi2Component of a Library, with its own logger callback capturing every line
+    (a Co-Simulation instance unless fmu_type says fmi2ModelExchange)."""
 
-    def __init__(self, lib: Library, name: str = "instance", logging_on: bool = False):
+    def __init__(self, lib: Library, name: str = "instance", logging_on: bool = False,
+                 fmu_type: int = fmi2CoSimulation):
         self.lib = lib
         self.name = name
         self.log: list[LogLine] = []
@@ -142,7 +146,7 @@ class Instance:
         self._callbacks = cb  # must outlive the instance
         self.c = lib.api.fmi2Instantiate(
             name.encode(),
-            fmi2CoSimulation,
+            fmu_type,
             lib.md.guid.encode(),
             lib.resources,
             ctypes.byref(cb),
@@ -300,6 +304,44 @@ class Instance:
             self.lib.api.fmi2FreeInstance(self.c)
 
 
+# fmpy's native logger proxy forwards every line of the process to the one Python logger
+# registered last, whatever the instance; cosim.master's run_case registers its own, which is
+# gone once the run returns, and a line simulate_fmu's instance logs afterwards would call it.
+# The logger below (fmpy's own printLogMessage) lives as long as this module and is registered
+# again before and after each test. (The proxy takes a logger from a callback table only if it
+# is not the proxy itself, which it then writes there: the table's logger is put back first.)
+_PRINT = fmi2CallbackLoggerTYPE(printLogMessage)
+_TABLE = fmi2CallbackFunctions()
+
+
+def register_live_logger() -> None:
+    _TABLE.logger = _PRINT
+    addLoggerProxy(ctypes.byref(_TABLE))
+
+
+class BothInterfaces:
+    """fmpy's function tables of both interfaces of one binary: FMU2Model's (common and Model
+    Exchange functions), then FMU2Slave's (Co-Simulation ones), so that any function can be
+    called on any instance."""
+
+    def __init__(self, lib: Library):
+        self.model = FMU2Model(guid=lib.md.guid, unzipDirectory=lib.unzipdir,
+                               modelIdentifier=lib.identifier, instanceName="library")
+        self.slave = lib.api
+
+    def __getattr__(self, name):
+        try:
+            return getattr(self.model, name)
+        except AttributeError:
+            return getattr(self.slave, name)
+
+
+def both(fmu: str, tmp_path_factory, name: str) -> Library:
+    lib = Library(fmu, extract(fmu, str(tmp_path_factory.mktemp(name))))
+    lib.api = BothInterfaces(lib)
+    return lib
+
+
 def refused(inst: Instance, status: int, since: int, *fragments: str) -> str:
     """Asserts fmi2Error and an error line since `since` containing every fragment; returns it."""
     new = inst.lines(since)
@@ -340,8 +382,9 @@ def make():
     """A factory of instances, each freed after the test."""
     made: list[Instance] = []
 
-    def factory(lib: Library, name: str = "instance", logging_on: bool = False) -> Instance:
-        inst = Instance(lib, name, logging_on)
+    def factory(lib: Library, name: str = "instance", logging_on: bool = False,
+                fmu_type: int = fmi2CoSimulation) -> Instance:
+        inst = Instance(lib, name, logging_on, fmu_type)
         made.append(inst)
         return inst
 

@@ -1,6 +1,7 @@
 """The plant's model description as a user reads it: it validates, and its variables (names,
-causalities, variabilities, start values), its ModelStructure (outputs without direct
-feedthrough, the initial unknowns and what each depends on) and its units and display units are
+causalities, variabilities, start values; the state derivatives of Model Exchange), its
+ModelStructure (outputs without direct feedthrough, functions of the states; the derivatives;
+the initial unknowns and what each depends on) and its units and display units are
 those of the interface (docs/physics.md §3.2, the README's interface table, written out in
 tests/plant_harness.py independently of the model description).
 
@@ -36,7 +37,10 @@ def test_model_description_is_valid_complete_and_consistent(plant_fmu, plant_md)
         assert float(by_name[name].start) == pytest.approx(value, rel=1e-15), name
         if name != "F":
             assert by_name[name].causality == "parameter", name
-    assert set(by_name) == set(SPEC_DEFAULTS) | set(OUTPUTS)
+    derivatives = {"der(x)": "x", "der(v)": "v"}
+    assert set(by_name) == set(SPEC_DEFAULTS) | set(OUTPUTS) | set(derivatives)
+    for name, state in derivatives.items():
+        assert by_name[name].causality == "local" and by_name[name].derivative.name == state
     assert plant_md.coSimulation.canHandleVariableCommunicationStepSize
 
     # ModelStructure, read from the raw XML (fmpy's simulate_fmu does not use it)
@@ -56,11 +60,16 @@ def test_model_description_is_valid_complete_and_consistent(plant_fmu, plant_md)
     listed = [i for i, _ in unknowns("Outputs")]
     assert sorted(listed) == sorted(outputs) and len(set(listed)) == len(listed)
     for index, deps in unknowns("Outputs"):
-        # no direct feedthrough: x, v are states, the rest functions of x
-        assert all(causality[d] == "input" for d in deps), name_of[index]
-        assert deps == [], f"{name_of[index]} has no direct feedthrough from F"
+        # no direct feedthrough from F: x, v are the states, the rest functions of x
+        state = "v" if name_of[index] == "v" else "x"
+        assert [name_of[d] for d in deps] == [state], name_of[index]
+    assert {name_of[i]: [name_of[d] for d in deps] for i, deps in unknowns("Derivatives")} == {
+        "der(x)": ["v"],
+        "der(v)": ["F", "x", "v"],
+    }
     initial = unknowns("InitialUnknowns")
-    assert [i for i, _ in initial] == sorted(outputs)
+    derivative_indices = [i for i, n in name_of.items() if n in derivatives]
+    assert [i for i, _ in initial] == sorted(outputs) + derivative_indices
     # what each output depends on at initialization, derived from the physics
     expected = {
         "x": {"x0"},
@@ -69,6 +78,9 @@ def test_model_description_is_valid_complete_and_consistent(plant_fmu, plant_md)
         "F_spring": {"E", "I", "L", "n_series", "n_parallel", "stiffness_model", "x0"},
         "u_beam": {"L", "n_series", "x0"},
         "sigma": {"E", "L", "h", "n_series", "stiffness_model", "x0"},  # I cancels in Eq. 34
+        "der(x)": {"v0"},
+        "der(v)": {"F", "m", "c", "E", "I", "L", "n_series", "n_parallel", "stiffness_model",
+                   "x0", "v0"},
     }
     for index, deps in initial:
         assert all(causality[d] in ("input", "parameter") for d in deps), name_of[index]

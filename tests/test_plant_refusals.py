@@ -228,7 +228,9 @@ def test_bad_experiment_setup_is_refused(open_plant):
     assert_logged(plant, fmi2Error, "noSuchCategory")
 
 
-def test_instantiate_refuses_wrong_guid_and_model_exchange(unzipdir, plant_md):
+def test_instantiate_refuses_wrong_guid_and_unknown_type(unzipdir, plant_md):
+    """A foreign GUID and an fmuType that is neither interface are refused with a line (Model
+    Exchange, type 0, is offered: tests/test_model_exchange.py)."""
     callbacks, log = capturing_callbacks()
     fmu = FMU2Slave(
         guid=plant_md.guid, unzipDirectory=unzipdir, modelIdentifier="CompliantMechanism"
@@ -236,7 +238,7 @@ def test_instantiate_refuses_wrong_guid_and_model_exchange(unzipdir, plant_md):
     try:
         resource = b"file:///nowhere"
         wrong_guid = b"{00000000-0000-0000-0000-000000000000}"
-        cases = ((1, wrong_guid, "GUID"), (0, plant_md.guid.encode(), "Co-Simulation"))
+        cases = ((1, wrong_guid, "GUID"), (2, plant_md.guid.encode(), "neither fmi2ModelExchange"))
         for kind, guid, fragment in cases:
             log.clear()
             c = fmu.fmi2Instantiate(b"bad", kind, guid, resource, ctypes.byref(callbacks), 0, 0)

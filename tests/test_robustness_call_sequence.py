@@ -85,7 +85,8 @@ STANDARD = {
     "fmi2GetStringStatus": STATUS,
 }
 # Capabilities these FMUs do not offer (the XML says so): legal calls still return fmi2Error,
-# with a line that is not about the state.
+# with a line that is not about the state. The plant provides directional derivatives
+# (providesDirectionalDerivative="true"): for it that call is a supported one.
 UNSUPPORTED = {
     "fmi2GetDirectionalDerivative",
     "fmi2SetRealInputDerivatives",
@@ -103,6 +104,11 @@ class StateMachineCase:
     def __init__(self, lib: Library, make, state: str):
         self.lib, self.make, self.target = lib, make, state
         self.is_plant = "sigma_ult" in lib.variables
+        self.unsupported = UNSUPPORTED - (
+            {"fmi2GetDirectionalDerivative"}
+            if lib.md.coSimulation.providesDirectionalDerivative
+            else set()
+        )
         # A snapshot from another instance of the same FMU (an FMU state belongs to the FMU,
         # not to one instance) for the functions that take one.
         self.donor = make(lib, "donor")
@@ -230,7 +236,7 @@ def test_every_function_is_accepted_exactly_where_the_standard_allows_it(request
         if state in legal_in:
             if state_refused:
                 problems.append(f"{function} refused in {state}, which the standard allows")
-            elif function in UNSUPPORTED:
+            elif function in case.unsupported:
                 if status != fmi2Error or not lines:
                     problems.append(f"{function} (unsupported) returned {status} with {lines}")
             elif status not in (fmi2OK, fmi2Warning):

@@ -2,8 +2,13 @@
 //! Eq. 18), integrated with the force held over each communication step (by the Taylor-series
 //! method of [`compliant_physics::ode::taylor`]: one evaluation of k_NF and its derivatives per step), and the slider–crank
 //! that turns the shuttle's travel x into the crank angle θ.
+//!
+//! For Model Exchange the states are (x, v) with der(x) = v, der(v) = (F − c v − k_NF(x)) / m,
+//! refused (fmi2Discard) beyond the stiffness model's range as a step is in Co-Simulation. The
+//! partial derivatives of the derivatives and outputs with respect to x, v and F are exact:
+//! through dk_NF/dx (the spring jet's second entry), dθ/dx of the slider–crank, du/dx and dσ/dx.
 
-use crate::interface::{self, Inputs, Output, Parameters};
+use crate::interface::{self, Inputs, Output, Parameters, vr};
 use compliant_physics::MechanismParameters;
 use compliant_physics::ode::{StopReason, TaylorOscillator, Work};
 use compliant_physics::physics::slider_crank::SliderCrank;
@@ -189,6 +194,19 @@ impl Plant {
             integrator: mechanism.shuttle.integrator(self.tolerance),
             x_sigma: mechanism.x_at_stress(self.parameters.sigma_ult),
         })
+    }
+
+    /// The mechanism: fixed once initialization has ended, else as the parameters are now.
+    fn mechanism(&self) -> Result<Mechanism, ModelError> {
+        match &self.running {
+            Some(run) => Ok(run.mechanism),
+            None => Ok(Mechanism::build(&self.parameters.mechanism)?),
+        }
+    }
+
+    /// dk_NF/dx [N/m] at the current x (the spring jet's second entry).
+    fn spring_slope(mechanism: &Mechanism, x: f64) -> Result<f64, ModelError> {
+        Ok(mechanism.shuttle.suspension.spring_jet(x)?[1])
     }
 
     fn current_outputs(&mut self) -> Result<Outputs, ModelError> {
@@ -377,6 +395,115 @@ impl Model for Plant {
         Ok(plant)
     }
 
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(self.y.as_slice());
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        self.y = Vector2::new(x[0], x[1]);
+        self.outputs = None;
+        Ok(())
+    }
+
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), ModelError> {
+        let mechanism = self.mechanism()?;
+        let [x, v] = [self.y[0], self.y[1]];
+        // k_NF from the jet, as the Co-Simulation step takes it (bit-identical to spring_force)
+        let k = mechanism.shuttle.suspension.spring_jet(x)?[0];
+        let Shuttle { m, c, .. } = mechanism.shuttle;
+        let a = (self.inputs.F - c * v - k) / m;
+        if !a.is_finite() {
+            return Err(ModelError(format!(
+                "der(v) = (F - c v - F_spring) / m overflows at F = {:e} N, v = {v:e} m/s, x = {x:e} m",
+                self.inputs.F
+            )));
+        }
+        dx[0] = v;
+        dx[1] = a;
+        Ok(())
+    }
+
+    /// Nominal magnitudes: a tenth of the suspension's span for x (u = 0.1), and the velocity
+    /// of a vibration of that amplitude at the natural frequency for v; 1 where the parameters
+    /// do not give finite ones.
+    fn nominals(&self, nominals: &mut [f64]) {
+        let p = &self.parameters.mechanism;
+        let x = 0.1 * p.n_series as f64 * p.l_beam;
+        let k = 3.0 * p.n_parallel as f64 * p.e * p.i / (p.n_series as f64 * p.l_beam.powi(3));
+        let v = x * (k / p.m).sqrt();
+        for (n, value) in nominals.iter_mut().zip([x, v]) {
+            *n = if value.is_finite() && value > 0.0 {
+                value
+            } else {
+                1.0
+            };
+        }
+    }
+
+    fn completed_integrator_step(&mut self, since_start: f64, warnings: &mut Vec<String>) {
+        self.watch(since_start, warnings);
+    }
+
+    fn partial_derivative(
+        &mut self,
+        unknown: ValueReference,
+        known: ValueReference,
+    ) -> Result<f64, ModelError> {
+        let mechanism = self.mechanism()?;
+        let x = self.y[0];
+        let Shuttle { m, c, suspension } = mechanism.shuttle;
+        // the knowns: x, v or F (the partials by F are 1/m for der(v), 0 for the rest)
+        let (by_x, by_v) = match known {
+            vr::x => (true, false),
+            vr::v => (false, true),
+            vr::F => (false, false),
+            _ => {
+                return Err(ModelError(format!(
+                    "value reference {known} is not a known of this model"
+                )));
+            }
+        };
+        let at = |what: &str, e: ModelError| ModelError(format!("d{what}/dx at x = {x:e} m: {e}"));
+        // der(x) = v; der(v) = (F − c v − k_NF(x)) / m; x and v are states; the other outputs
+        // are functions of x alone
+        Ok(match unknown {
+            vr::der_x => f64::from(u8::from(by_v)),
+            vr::der_v if by_x => {
+                -Self::spring_slope(&mechanism, x).map_err(|e| at("der(v)", e))? / m
+            }
+            vr::der_v if by_v => -c / m,
+            vr::der_v => 1.0 / m,
+            _ => match Output::of(unknown) {
+                Some(Output::x) => f64::from(u8::from(by_x)),
+                Some(Output::v) => f64::from(u8::from(by_v)),
+                Some(_) if !by_x => 0.0,
+                Some(Output::theta) if mechanism.beyond_stroke(x) => 0.0, // at its dead centre
+                Some(Output::theta) => {
+                    mechanism
+                        .crank
+                        .theta_and_slope(x)
+                        .map_err(|e| at("theta", e.into()))?
+                        .1
+                }
+                Some(Output::F_spring) => {
+                    Self::spring_slope(&mechanism, x).map_err(|e| at("F_spring", e))?
+                }
+                Some(Output::u_beam) => suspension.u_beam_slope(),
+                Some(Output::sigma) => {
+                    suspension
+                        .stress_and_slope(x)
+                        .map_err(|e| at("sigma", e.into()))?
+                        .1
+                }
+                None => {
+                    return Err(ModelError(format!(
+                        "value reference {unknown} is not an unknown of this model"
+                    )));
+                }
+            },
+        })
+    }
+
     fn do_step(
         &mut self,
         since_start: f64,
@@ -423,7 +550,6 @@ impl Model for Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::interface::vr;
 
     fn set_real(p: &mut Plant, vr: ValueReference, x: f64) -> Result<(), ModelError> {
         fmi2_slave::set_variable(p, vr, |s| s.set_real(vr, x))
