@@ -27,7 +27,7 @@ use fmi2_slave::fmi::fmi2::schema::{
 use fmi2_slave::instance::{Instance, Status, StatusKind};
 use fmi2_slave::logger::Logger;
 use fmi2_slave::snapshot;
-use fmi2_slave::state::State;
+use fmi2_slave::state::{self, State};
 use fmi2_slave::{Causality, Initial, Kind, Model, Start, Variability, Variable, variables};
 use std::ffi::CString;
 use std::path::Path;
@@ -597,6 +597,18 @@ fn plant_seeds() -> Vec<(&'static str, Vec<u8>)> {
         expect_ok(i.do_step(0.0, 1e-6), "step");
         out.push((name, i.save_state().expect("save")));
     }
+    // Model Exchange: event mode, then continuous-time mode with states, time and input set
+    let mut i =
+        Instance::<Plant>::with_interface(logger::<Plant>(), state::Interface::ModelExchange);
+    expect_ok(i.setup_experiment(None, 0.0, None), "setup");
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.exit_initialization_mode(), "exit");
+    out.push(("me-event-mode", i.save_state().expect("save")));
+    expect_ok(i.enter_continuous_time_mode(), "continuous");
+    expect_ok(i.set_time(2e-6), "time");
+    expect_ok(i.set_continuous_states(&[20e-6, -0.4]), "states");
+    expect_ok(i.set_real(&[vr(v, "F")], &[80e-6]), "F");
+    out.push(("me-continuous-time", i.save_state().expect("save")));
     let mut i = Instance::<Plant>::new(logger::<Plant>());
     expect_ok(i.set_real(&[vr(v, "F")], &[1.0]), "F");
     expect_ok(i.enter_initialization_mode(), "enter");
@@ -733,6 +745,8 @@ fn fuzz_seeds_cover_the_life_cycle() {
         State::StepComplete,
         State::StepFailed,
         State::Terminated,
+        State::EventMode,
+        State::ContinuousTimeMode,
     ] {
         assert!(seen.contains(&s), "no seed in {s}");
     }

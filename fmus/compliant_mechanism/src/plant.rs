@@ -684,6 +684,101 @@ mod tests {
     }
 
     #[test]
+    fn model_exchange_derivatives_are_the_equation_of_motion() {
+        let mut p = initialized();
+        set_real(&mut p, vr::F, 150e-6).unwrap();
+        p.set_continuous_states(&[30e-6, -0.25]).unwrap();
+        let mut dx = [0.0; 2];
+        p.derivatives(&mut dx).unwrap();
+        let s = p.running.unwrap().mechanism.shuttle;
+        let k = s.suspension.spring_force(30e-6).unwrap();
+        assert_eq!(dx[0], -0.25);
+        assert_eq!(dx[1], (150e-6 - s.c * -0.25 - k) / s.m);
+        let mut x = [0.0; 2];
+        p.continuous_states(&mut x);
+        assert_eq!(x, [30e-6, -0.25]);
+        // beyond the range: refused, naming x and the bound
+        let limit = s.suspension.x_limit();
+        p.set_continuous_states(&[1.01 * limit, 0.0]).unwrap();
+        let e = p.derivatives(&mut dx).unwrap_err();
+        assert!(e.0.contains("x = ") && e.0.contains("bound"), "{e:?}");
+        // a force whose acceleration overflows
+        p.set_continuous_states(&[0.0, 0.0]).unwrap();
+        set_real(&mut p, vr::F, 1e300).unwrap();
+        assert!(p.derivatives(&mut dx).unwrap_err().0.contains("overflows"));
+    }
+
+    #[test]
+    fn partials_match_central_differences() {
+        for model in [1, 2, 3] {
+            let mut p = Plant::new();
+            fmi2_slave::set_variable(&mut p, vr::stiffness_model, |s| {
+                s.set_integer(vr::stiffness_model, model)
+            })
+            .unwrap();
+            p.enter_initialization(Experiment {
+                tolerance: 1e-10,
+                start_time: 0.0,
+            })
+            .unwrap();
+            p.exit_initialization().unwrap();
+            let limit = p.running.unwrap().mechanism.shuttle.suspension.x_limit();
+            let unknowns = [
+                vr::der_x,
+                vr::der_v,
+                vr::x,
+                vr::v,
+                vr::theta,
+                vr::F_spring,
+                vr::u_beam,
+                vr::sigma,
+            ];
+            let value = |p: &mut Plant, u: ValueReference| -> f64 {
+                let mut dx = [0.0; 2];
+                match u {
+                    vr::der_x | vr::der_v => {
+                        p.derivatives(&mut dx).unwrap();
+                        dx[usize::from(u == vr::der_v)]
+                    }
+                    _ => p.get_real_output(u).unwrap(),
+                }
+            };
+            for x in [-0.9 * limit, -0.3 * limit, 0.05 * limit, 0.6 * limit] {
+                let (v, f) = (2.0, 1e-4);
+                for (known, h) in [(vr::x, 1e-6 * limit), (vr::v, 1e-5), (vr::F, 1e-9)] {
+                    let at = |p: &mut Plant, d: f64| {
+                        let (mut y, mut force) = ([x, v], f);
+                        match known {
+                            vr::x => y[0] += d,
+                            vr::v => y[1] += d,
+                            _ => force += d,
+                        }
+                        p.set_continuous_states(&y).unwrap();
+                        set_real(p, vr::F, force).unwrap();
+                    };
+                    for u in unknowns {
+                        at(&mut p, 0.0);
+                        let exact = p.partial_derivative(u, known).unwrap();
+                        let mut f_at = |d: f64| {
+                            at(&mut p, d);
+                            value(&mut p, u)
+                        };
+                        let fd = (f_at(h) - f_at(-h)) / (2.0 * h);
+                        let scale = exact.abs().max(fd.abs()).max(1e-300);
+                        // theta beyond the crank's stroke is constant: both 0 there
+                        assert!(
+                            (exact - fd).abs() <= 1e-5 * scale,
+                            "model {model}, d{u}/d{known} at x = {x:e}: {exact} vs {fd}"
+                        );
+                    }
+                }
+            }
+            // what is no known is refused
+            assert!(p.partial_derivative(vr::x, vr::m).is_err());
+        }
+    }
+
+    #[test]
     fn the_stress_warning_comes_once_per_excursion() {
         let mut p = Plant::new();
         set_real(&mut p, vr::c, 2e-5).unwrap(); // overdamped: one excursion
