@@ -877,3 +877,22 @@ fn fuzz_found_negative_zero_inputs_round_trip() {
     check::<Plant>();
     check::<Controller>();
 }
+
+/// Inputs the state fuzzer found that decode no more (`tests/state_regressions/`, each a mode
+/// byte and the bytes, as in `fuzz/corpus/state/`): a controller state whose F_max is NaN,
+/// which the controller's own checks let through, is refused by the layer's check that every
+/// stored Real is finite.
+#[test]
+fn states_the_fuzzer_found_are_refused() {
+    let data = std::fs::read(root().join("tests/state_regressions/controller-nan-f-max.bin"))
+        .expect("the regression input");
+    let (mode, body) = data.split_first().expect("not empty");
+    assert_eq!(mode & 1, 1, "a controller input");
+    let bytes = if mode & 2 != 0 {
+        snapshot::frame_payload(Controller::MODEL_IDENTIFIER, Controller::GUID, body)
+    } else {
+        body.to_vec()
+    };
+    let e = Instance::<Controller>::validate_state(&bytes).unwrap_err();
+    assert!(e.0.contains("not a finite number"), "{e:?}");
+}

@@ -2,7 +2,9 @@
 arguments in every reachable life-cycle state, is accepted exactly where the standard's table
 (FMI 2.0.x section 4.2.4, written out below independently of src/fmi2/state.rs) allows it; a
 refused call returns fmi2Error with a line naming the function and the state, and leaves the
-state as it was. fmi2FreeInstance is accepted in every state.
+state as it was. fmi2FreeInstance is accepted in every state. The Model Exchange functions are
+refused in every state of a Co-Simulation instance (the plant's Model Exchange life cycle is
+tests/test_model_exchange.py's).
 
 The harness and its fixtures are tests/fmi2_harness.py.
 
@@ -20,6 +22,7 @@ from fmpy.fmi2 import (
     fmi2Discard,
     fmi2DoStepStatus,
     fmi2Error,
+    fmi2EventInfo,
     fmi2FMUstate,
     fmi2Integer,
     fmi2LastSuccessfulTime,
@@ -33,7 +36,7 @@ from fmpy.fmi2 import (
     fmi2Warning,
 )
 
-from fmi2_harness import BIG_FORCE, H, Instance, Library, drive
+from fmi2_harness import BIG_FORCE, H, Instance, Library, both, drive
 
 
 # The standard's table (FMI 2.0.x section 4.2.4, "Co-Simulation: calling sequence"; the same
@@ -258,3 +261,50 @@ def test_free_instance_is_accepted_in_every_state(request, make, fmu, state):
     n = inst.mark()
     inst.free()
     assert not [l for l in inst.lines(n) if "not allowed" in l.message]
+
+
+# The Model Exchange functions (FMI 2.0.x section 3.2.3) belong to no Co-Simulation state: on a
+# Co-Simulation instance each is refused with fmi2Error, the plant's with a line naming the
+# function and the state, the controller's (Co-Simulation only) with "not supported", and the
+# state is left as it was.
+def _me_calls():
+    x = (fmi2Real * 2)()
+    return {
+        "fmi2EnterEventMode": (),
+        "fmi2NewDiscreteStates": (ctypes.byref(fmi2EventInfo()),),
+        "fmi2EnterContinuousTimeMode": (),
+        "fmi2CompletedIntegratorStep": (1, ctypes.byref(fmi2Boolean()), ctypes.byref(fmi2Boolean())),
+        "fmi2SetTime": (0.0,),
+        "fmi2SetContinuousStates": (x, 2),
+        "fmi2GetDerivatives": (x, 2),
+        "fmi2GetEventIndicators": (None, 0),
+        "fmi2GetContinuousStates": (x, 2),
+        "fmi2GetNominalsOfContinuousStates": (x, 2),
+    }
+
+
+@pytest.fixture(scope="module")
+def both_libs(plant_fmu, controller_fmu, tmp_path_factory):
+    """Both FMUs with the function tables of both interfaces (fmi2_harness.both)."""
+    return {"plant": both(plant_fmu, tmp_path_factory, "seq_plant"),
+            "controller": both(controller_fmu, tmp_path_factory, "seq_controller")}
+
+
+@pytest.mark.parametrize("fmu, state", STATE_CASES, ids=[f"{f}-{s}" for f, s in STATE_CASES])
+def test_model_exchange_functions_are_refused_in_every_co_simulation_state(both_libs, make, fmu,
+                                                                           state):
+    lib = both_libs[fmu]
+    case = StateMachineCase(lib, make, state)
+    problems = []
+    for function, args in _me_calls().items():
+        inst, _ = case.build()
+        n = inst.mark()
+        status = inst.call(function, *args)
+        lines = [l.message for l in inst.lines(n) if l.status == fmi2Error]
+        due = (f"{function}: not allowed in state {state}" if fmu == "plant"
+               else f"{function}: not supported by FeedbackLinearizingController")
+        if status != fmi2Error or not any(due in m for m in lines):
+            problems.append(f"{function} in {state}: status {status}, log {lines}")
+        elif inst.state() != state:
+            problems.append(f"{function} moved {state} to {inst.state()}")
+    assert not problems, "\n".join(problems)

@@ -6,8 +6,9 @@
 //! the framing is fuzzed; 1 only the payload, which this target frames with the right magic,
 //! version, model, GUID and checksum, so the models' own decoding is fuzzed past the checksum.
 //!
-//! Properties: decoding never panics; bytes that validate restore into an instance and save back
-//! to the very same bytes; a restored instance can be driven on (initialized, stepped, read)
+//! Properties: decoding never panics; bytes that validate restore into an instance of the
+//! interface that saved them (Co-Simulation or Model Exchange) and save back to the very same
+//! bytes; a restored instance can be driven on (initialized, stepped or integrated, read)
 //! without panicking, and every Real it reads successfully is finite.
 #![no_main]
 
@@ -49,6 +50,30 @@ fn drive<M: Model>(inst: &mut Instance<M>) {
             "fmi2ExitInitializationMode",
         );
     }
+    if inst.state() == State::EventMode {
+        status(
+            inst.enter_continuous_time_mode(),
+            "fmi2EnterContinuousTimeMode",
+        );
+    }
+    if inst.state() == State::ContinuousTimeMode {
+        let mut x = [0.0; 2];
+        status(
+            inst.get_continuous_states(&mut x),
+            "fmi2GetContinuousStates",
+        );
+        let mut dx = [0.0; 2];
+        if status(inst.get_derivatives(&mut dx), "fmi2GetDerivatives") == Status::Ok {
+            assert!(dx.iter().all(|d| d.is_finite()), "derivatives {dx:?}");
+            let next = [x[0] + 1e-9 * dx[0], x[1] + 1e-9 * dx[1]];
+            status(inst.set_continuous_states(&next), "fmi2SetContinuousStates");
+            status(
+                inst.completed_integrator_step().0,
+                "fmi2CompletedIntegratorStep",
+            );
+        }
+        check_reals(inst, "after an integrator step");
+    }
     if inst.state() == State::StepComplete {
         let t = inst
             .real_status(StatusKind::LastSuccessfulTime)
@@ -66,12 +91,13 @@ fn drive<M: Model>(inst: &mut Instance<M>) {
 }
 
 fn check<M: Model>(bytes: &[u8]) {
-    if Instance::<M>::validate_state(bytes).is_err() {
+    let Ok(interface) = Instance::<M>::saved_interface(bytes) else {
         return;
-    }
+    };
+    assert!(Instance::<M>::validate_state(bytes).is_ok());
     // SAFETY: a NULL callback table is allowed: nothing is logged.
     let logger = unsafe { Logger::new(std::ptr::null(), "fuzz", M::LOG_CATEGORIES, false) };
-    let mut inst = Instance::<M>::new(logger);
+    let mut inst = Instance::<M>::with_interface(logger, interface);
     assert_eq!(
         inst.restore_state("fmi2SetFMUstate", bytes),
         Status::Ok,

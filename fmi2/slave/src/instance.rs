@@ -637,6 +637,18 @@ impl<M: Model> Instance<M> {
             return Err(ModelError(format!("FMU state holds the tolerance {tol}")));
         }
         let model = M::restore(frame.model)?;
+        // The setters take finite Reals only (the layer refuses the others before a model sees
+        // them): so must a decoded state, whatever the model's own checks cover.
+        for v in M::VARIABLES.iter().filter(|v| v.kind == Kind::Real) {
+            if let Some(x) = stored_variable(&model, |s| s.get_real(v.vr))
+                && !x.is_finite()
+            {
+                return Err(ModelError(format!(
+                    "FMU state holds '{}' = {x}, which is not a finite number",
+                    v.name
+                )));
+            }
+        }
         if state == State::Error {
             return Err(ModelError(
                 "FMU state holds the life-cycle state error, which no saved state can be in".into(),
@@ -700,6 +712,12 @@ impl<M: Model> Instance<M> {
     /// `fmi2DeSerializeFMUstate` checks; also the entry point of the state fuzzer).
     pub fn validate_state(bytes: &[u8]) -> Result<(), ModelError> {
         Self::decode(bytes).map(|_| ())
+    }
+
+    /// The interface of the instance that saved `bytes`, if they are a complete, intact FMU
+    /// state of model `M` (an instance restores only a state of its own interface).
+    pub fn saved_interface(bytes: &[u8]) -> Result<Interface, ModelError> {
+        Self::decode(bytes).map(|saved| saved.interface)
     }
 
     /// Checks state bytes (for `fmi2DeSerializeFMUstate`) without applying them.
