@@ -30,9 +30,10 @@ SPAN = 4 * 125e-6
 U_LIMIT = {1: 0.95, 2: 0.90, 3: 0.95}
 MODELS = [1, 2, 3]
 IDS = ["exact", "rational_fit", "linear"]
-# Relative agreement asked of the exact partials against the finite differences: the
-# differences' own error (O(h^2) and rounding) is below 1e-9 of each partial's scale, except
-# where they straddle two pieces of the elastica table, whose slopes differ by ~1e-7.
+# Relative agreement asked of the exact partials against the finite differences: measured
+# below 1e-10 of each partial's scale, except where the differences straddle a kink of the
+# second derivative (2.4e-7 for the rational fit at x = 0, where its odd extension has one in
+# d2k/dx2; the ends of the elastica table's pieces, whose slopes differ by ~1e-7).
 AGREE = 1e-6
 
 
