@@ -440,6 +440,20 @@ def test_fmu_states_round_trip_in_model_exchange(me, plant_both, make):
     assert cs.state() == "stepComplete" and inst.state() == CONT
 
 
+def test_a_state_saved_beyond_the_range_restores_as_it_was(me):
+    """An integrator may leave the range on a trial step and a master save the FMU state
+    there: it restores, and the derivatives are refused there again."""
+    inst = me()
+    to_continuous_time(inst)
+    beyond = [1.01 * 0.95 * 4 * 125e-6, 0.2]
+    assert set_states(inst, beyond) == fmi2OK
+    saved = inst.get_state()
+    assert set_states(inst, [0.0, 0.0]) == fmi2OK
+    assert inst.set_state(saved) == fmi2OK
+    assert states(inst)[1].tolist() == beyond
+    assert derivatives(inst)[0] == fmi2Discard
+
+
 def test_reset_returns_a_model_exchange_instance_to_instantiated(me):
     inst = me()
     to_continuous_time(inst)

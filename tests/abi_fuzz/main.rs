@@ -42,11 +42,14 @@
 //! `counting_log.rs` the logger. `regressions.rs` replays what the fuzzer found as scripted call
 //! sequences. All are modules of one test binary rather than several targets: they share the
 //! rules and the loading of the libraries (`tests/common/`), and `--test abi_fuzz` runs them all.
+//! `model_exchange.rs` fuzzes the plant's Model Exchange instances against an exact shadow of
+//! their life cycle and states.
 
 #[path = "../common/mod.rs"]
 mod common;
 mod counting_log;
 mod fuzzer;
+mod model_exchange;
 mod regressions;
 mod rng;
 mod rules;

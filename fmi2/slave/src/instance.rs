@@ -636,7 +636,7 @@ impl<M: Model> Instance<M> {
         {
             return Err(ModelError(format!("FMU state holds the tolerance {tol}")));
         }
-        let model = M::restore(frame.model)?;
+        let model = M::restore_in(frame.model, interface)?;
         // The setters take finite Reals only (the layer refuses the others before a model sees
         // them): so must a decoded state, whatever the model's own checks cover.
         for v in M::VARIABLES.iter().filter(|v| v.kind == Kind::Real) {

@@ -19,6 +19,7 @@ pub mod state;
 pub mod variables;
 
 pub use fmi;
+pub use state::Interface;
 pub use variables::{Causality, Initial, Kind, Start, ValueReference, Variability, Variable};
 
 use std::fmt;
@@ -188,6 +189,15 @@ pub trait Model: Sized + Send + 'static {
     /// The model a snapshot describes, checked as a whole with the rules the setters and
     /// `exit_initialization` apply, or why it cannot be.
     fn restore(snapshot: Self::Snapshot) -> Result<Self, ModelError>;
+
+    /// [`restore`](Model::restore) for an instance of `interface` (what the layer calls): a
+    /// Model Exchange master may set continuous states a Co-Simulation step never reaches (beyond
+    /// a model's range, where the derivatives are refused), and a state saved there must restore.
+    /// By default the same checks whatever the interface.
+    fn restore_in(snapshot: Self::Snapshot, interface: Interface) -> Result<Self, ModelError> {
+        let _ = interface;
+        Self::restore(snapshot)
+    }
 
     /// Advance by `h` [s] (> 0) with the inputs held, from `since_start` [s] after the
     /// experiment's start time (the sum of the steps taken, so it keeps its precision whatever

@@ -14,7 +14,7 @@ use compliant_physics::ode::{StopReason, TaylorOscillator, Work};
 use compliant_physics::physics::slider_crank::SliderCrank;
 use compliant_physics::physics::{PhysicsError, SpringForce, SpringJet};
 use compliant_physics::shuttle::Shuttle;
-use fmi2_slave::{Experiment, Model, ModelError, StepError, ValueReference};
+use fmi2_slave::{Experiment, Interface, Model, ModelError, StepError, ValueReference};
 use nalgebra::Vector2;
 
 /// The largest damping ratio ζ = c / (2 √(K m)) the plant takes (K the small-deflection
@@ -354,6 +354,14 @@ impl Model for Plant {
     }
 
     fn restore(s: PlantSnapshot) -> Result<Self, ModelError> {
+        Self::restore_in(s, Interface::CoSimulation)
+    }
+
+    /// In Co-Simulation the state is within the stiffness model's range (a step stops at its
+    /// edge), and a state that is not is refused; in Model Exchange the master sets the states
+    /// and may leave the range (the derivatives are refused there, with fmi2Discard), so such a
+    /// state restores as it was saved.
+    fn restore_in(s: PlantSnapshot, interface: Interface) -> Result<Self, ModelError> {
         Self::check_fields(&s.parameters)?;
         let finite = |what: &str, x: f64| {
             if x.is_finite() {
@@ -389,7 +397,9 @@ impl Model for Plant {
             }
             let mut run = plant.start()?;
             run.integrator.h_next = h_next;
-            run.mechanism.outputs(&plant.y)?;
+            if interface == Interface::CoSimulation {
+                run.mechanism.outputs(&plant.y)?;
+            }
             plant.running = Some(run);
         }
         Ok(plant)
