@@ -27,7 +27,7 @@ use fmi2_slave::fmi::fmi2::schema::{
 use fmi2_slave::instance::{Instance, Status, StatusKind};
 use fmi2_slave::logger::Logger;
 use fmi2_slave::snapshot;
-use fmi2_slave::state::State;
+use fmi2_slave::state::{self, State};
 use fmi2_slave::{Causality, Initial, Kind, Model, Start, Variability, Variable, variables};
 use std::ffi::CString;
 use std::path::Path;
@@ -49,6 +49,9 @@ struct Interface {
     categories: &'static [&'static str],
     tolerance: f64,
     step_size: f64,
+    model_exchange: bool,
+    states: &'static [u32],
+    derivatives: &'static [u32],
 }
 
 const INTERFACES: [Interface; 2] = [
@@ -60,6 +63,9 @@ const INTERFACES: [Interface; 2] = [
         categories: plant::interface::LOG_CATEGORIES,
         tolerance: plant::interface::DEFAULT_TOLERANCE,
         step_size: plant::interface::DEFAULT_STEP_SIZE,
+        model_exchange: plant::interface::MODEL_EXCHANGE,
+        states: plant::interface::STATES,
+        derivatives: plant::interface::DERIVATIVES,
     },
     Interface {
         xml: "modelDescription/FeedbackLinearizingController.xml",
@@ -69,6 +75,9 @@ const INTERFACES: [Interface; 2] = [
         categories: controller::interface::LOG_CATEGORIES,
         tolerance: controller::interface::DEFAULT_TOLERANCE,
         step_size: controller::interface::DEFAULT_STEP_SIZE,
+        model_exchange: controller::interface::MODEL_EXCHANGE,
+        states: controller::interface::STATES,
+        derivatives: controller::interface::DERIVATIVES,
     },
 ];
 
@@ -113,7 +122,17 @@ fn rust_fmi_reads_both_model_descriptions_as_the_generated_tables() {
         assert_eq!(md.model_name, it.model_identifier, "{f}: modelName");
         let cs = md.co_simulation.as_ref().expect("a CoSimulation element");
         assert_eq!(cs.model_identifier, it.model_identifier, "{f}");
-        assert!(md.model_exchange.is_none(), "{f}: Co-Simulation only");
+        // Model Exchange (the plant) under the same identifier, one binary for both
+        assert_eq!(
+            md.model_exchange.is_some(),
+            it.model_exchange,
+            "{f}: ModelExchange"
+        );
+        if let Some(me) = &md.model_exchange {
+            assert_eq!(me.model_identifier, it.model_identifier, "{f}");
+            assert_eq!(me.can_get_and_set_fmu_state, Some(true), "{f}");
+            assert_eq!(me.can_serialize_fmu_state, Some(true), "{f}");
+        }
         assert_eq!(cs.can_get_and_set_fmu_state, Some(true), "{f}");
         assert_eq!(cs.can_serialize_fmu_state, Some(true), "{f}");
         assert_eq!(
@@ -193,6 +212,19 @@ fn rust_fmi_reads_both_model_descriptions_as_the_generated_tables() {
         listed.sort_unstable();
         outputs.sort_unstable();
         assert_eq!(listed, outputs, "{f}: ModelStructure/Outputs");
+        // ModelStructure/Derivatives lists the generated derivatives, in order
+        let derivatives: Vec<u32> = md
+            .model_structure
+            .derivatives
+            .unknowns
+            .iter()
+            .map(|u| read[u.index as usize - 1].value_reference)
+            .collect();
+        assert_eq!(
+            derivatives, it.derivatives,
+            "{f}: ModelStructure/Derivatives"
+        );
+        assert_eq!(it.states.len(), it.derivatives.len(), "{f}");
     }
 }
 
@@ -565,6 +597,18 @@ fn plant_seeds() -> Vec<(&'static str, Vec<u8>)> {
         expect_ok(i.do_step(0.0, 1e-6), "step");
         out.push((name, i.save_state().expect("save")));
     }
+    // Model Exchange: event mode, then continuous-time mode with states, time and input set
+    let mut i =
+        Instance::<Plant>::with_interface(logger::<Plant>(), state::Interface::ModelExchange);
+    expect_ok(i.setup_experiment(None, 0.0, None), "setup");
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.exit_initialization_mode(), "exit");
+    out.push(("me-event-mode", i.save_state().expect("save")));
+    expect_ok(i.enter_continuous_time_mode(), "continuous");
+    expect_ok(i.set_time(2e-6), "time");
+    expect_ok(i.set_continuous_states(&[20e-6, -0.4]), "states");
+    expect_ok(i.set_real(&[vr(v, "F")], &[80e-6]), "F");
+    out.push(("me-continuous-time", i.save_state().expect("save")));
     let mut i = Instance::<Plant>::new(logger::<Plant>());
     expect_ok(i.set_real(&[vr(v, "F")], &[1.0]), "F");
     expect_ok(i.enter_initialization_mode(), "enter");
@@ -701,6 +745,8 @@ fn fuzz_seeds_cover_the_life_cycle() {
         State::StepComplete,
         State::StepFailed,
         State::Terminated,
+        State::EventMode,
+        State::ContinuousTimeMode,
     ] {
         assert!(seen.contains(&s), "no seed in {s}");
     }
@@ -830,4 +876,23 @@ fn fuzz_found_negative_zero_inputs_round_trip() {
     }
     check::<Plant>();
     check::<Controller>();
+}
+
+/// Inputs the state fuzzer found that decode no more (`tests/state_regressions/`, each a mode
+/// byte and the bytes, as in `fuzz/corpus/state/`): a controller state whose F_max is NaN,
+/// which the controller's own checks let through, is refused by the layer's check that every
+/// stored Real is finite.
+#[test]
+fn states_the_fuzzer_found_are_refused() {
+    let data = std::fs::read(root().join("tests/state_regressions/controller-nan-f-max.bin"))
+        .expect("the regression input");
+    let (mode, body) = data.split_first().expect("not empty");
+    assert_eq!(mode & 1, 1, "a controller input");
+    let bytes = if mode & 2 != 0 {
+        snapshot::frame_payload(Controller::MODEL_IDENTIFIER, Controller::GUID, body)
+    } else {
+        body.to_vec()
+    };
+    let e = Instance::<Controller>::validate_state(&bytes).unwrap_err();
+    assert!(e.0.contains("not a finite number"), "{e:?}");
 }

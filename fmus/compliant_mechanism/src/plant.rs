@@ -2,14 +2,19 @@
 //! Eq. 18), integrated with the force held over each communication step (by the Taylor-series
 //! method of [`compliant_physics::ode::taylor`]: one evaluation of k_NF and its derivatives per step), and the slider–crank
 //! that turns the shuttle's travel x into the crank angle θ.
+//!
+//! For Model Exchange the states are (x, v) with der(x) = v, der(v) = (F − c v − k_NF(x)) / m,
+//! refused (fmi2Discard) beyond the stiffness model's range as a step is in Co-Simulation. The
+//! partial derivatives of the derivatives and outputs with respect to x, v and F are exact:
+//! through dk_NF/dx (the spring jet's second entry), dθ/dx of the slider–crank, du/dx and dσ/dx.
 
-use crate::interface::{self, Inputs, Output, Parameters};
+use crate::interface::{self, Inputs, Output, Parameters, vr};
 use compliant_physics::MechanismParameters;
 use compliant_physics::ode::{StopReason, TaylorOscillator, Work};
 use compliant_physics::physics::slider_crank::SliderCrank;
 use compliant_physics::physics::{PhysicsError, SpringForce, SpringJet};
 use compliant_physics::shuttle::Shuttle;
-use fmi2_slave::{Experiment, Model, ModelError, StepError, ValueReference};
+use fmi2_slave::{Experiment, Interface, Model, ModelError, StepError, ValueReference};
 use nalgebra::Vector2;
 
 /// The largest damping ratio ζ = c / (2 √(K m)) the plant takes (K the small-deflection
@@ -191,6 +196,19 @@ impl Plant {
         })
     }
 
+    /// The mechanism: fixed once initialization has ended, else as the parameters are now.
+    fn mechanism(&self) -> Result<Mechanism, ModelError> {
+        match &self.running {
+            Some(run) => Ok(run.mechanism),
+            None => Ok(Mechanism::build(&self.parameters.mechanism)?),
+        }
+    }
+
+    /// dk_NF/dx [N/m] at the current x (the spring jet's second entry).
+    fn spring_slope(mechanism: &Mechanism, x: f64) -> Result<f64, ModelError> {
+        Ok(mechanism.shuttle.suspension.spring_jet(x)?[1])
+    }
+
     fn current_outputs(&mut self) -> Result<Outputs, ModelError> {
         if let Some(o) = self.outputs {
             return Ok(o);
@@ -336,6 +354,14 @@ impl Model for Plant {
     }
 
     fn restore(s: PlantSnapshot) -> Result<Self, ModelError> {
+        Self::restore_in(s, Interface::CoSimulation)
+    }
+
+    /// In Co-Simulation the state is within the stiffness model's range (a step stops at its
+    /// edge), and a state that is not is refused; in Model Exchange the master sets the states
+    /// and may leave the range (the derivatives are refused there, with fmi2Discard), so such a
+    /// state restores as it was saved.
+    fn restore_in(s: PlantSnapshot, interface: Interface) -> Result<Self, ModelError> {
         Self::check_fields(&s.parameters)?;
         let finite = |what: &str, x: f64| {
             if x.is_finite() {
@@ -371,10 +397,121 @@ impl Model for Plant {
             }
             let mut run = plant.start()?;
             run.integrator.h_next = h_next;
-            run.mechanism.outputs(&plant.y)?;
+            if interface == Interface::CoSimulation {
+                run.mechanism.outputs(&plant.y)?;
+            }
             plant.running = Some(run);
         }
         Ok(plant)
+    }
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(self.y.as_slice());
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        self.y = Vector2::new(x[0], x[1]);
+        self.outputs = None;
+        Ok(())
+    }
+
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), ModelError> {
+        let mechanism = self.mechanism()?;
+        let [x, v] = [self.y[0], self.y[1]];
+        // k_NF from the jet, as the Co-Simulation step takes it (bit-identical to spring_force)
+        let k = mechanism.shuttle.suspension.spring_jet(x)?[0];
+        let Shuttle { m, c, .. } = mechanism.shuttle;
+        let a = (self.inputs.F - c * v - k) / m;
+        if !a.is_finite() {
+            return Err(ModelError(format!(
+                "der(v) = (F - c v - F_spring) / m overflows at F = {:e} N, v = {v:e} m/s, x = {x:e} m",
+                self.inputs.F
+            )));
+        }
+        dx[0] = v;
+        dx[1] = a;
+        Ok(())
+    }
+
+    /// Nominal magnitudes: a tenth of the suspension's span for x (u = 0.1), and the velocity
+    /// of a vibration of that amplitude at the natural frequency for v; 1 where the parameters
+    /// do not give finite ones.
+    fn nominals(&self, nominals: &mut [f64]) {
+        let p = &self.parameters.mechanism;
+        let x = 0.1 * p.n_series as f64 * p.l_beam;
+        let k = 3.0 * p.n_parallel as f64 * p.e * p.i / (p.n_series as f64 * p.l_beam.powi(3));
+        let v = x * (k / p.m).sqrt();
+        for (n, value) in nominals.iter_mut().zip([x, v]) {
+            *n = if value.is_finite() && value > 0.0 {
+                value
+            } else {
+                1.0
+            };
+        }
+    }
+
+    fn completed_integrator_step(&mut self, since_start: f64, warnings: &mut Vec<String>) {
+        self.watch(since_start, warnings);
+    }
+
+    fn partial_derivative(
+        &mut self,
+        unknown: ValueReference,
+        known: ValueReference,
+    ) -> Result<f64, ModelError> {
+        let mechanism = self.mechanism()?;
+        let x = self.y[0];
+        let Shuttle { m, c, suspension } = mechanism.shuttle;
+        // the knowns: x, v or F (the partials by F are 1/m for der(v), 0 for the rest)
+        let (by_x, by_v) = match known {
+            vr::x => (true, false),
+            vr::v => (false, true),
+            vr::F => (false, false),
+            _ => {
+                return Err(ModelError(format!(
+                    "value reference {known} is not a known of this model"
+                )));
+            }
+        };
+        let at = |what: &str, e: ModelError| ModelError(format!("d{what}/dx at x = {x:e} m: {e}"));
+        // der(x) = v; der(v) = (F − c v − k_NF(x)) / m; x and v are states; the other outputs
+        // are functions of x alone
+        Ok(match unknown {
+            vr::der_x => f64::from(u8::from(by_v)),
+            vr::der_v if by_x => {
+                -Self::spring_slope(&mechanism, x).map_err(|e| at("der(v)", e))? / m
+            }
+            vr::der_v if by_v => -c / m,
+            vr::der_v => 1.0 / m,
+            _ => match Output::of(unknown) {
+                Some(Output::x) => f64::from(u8::from(by_x)),
+                Some(Output::v) => f64::from(u8::from(by_v)),
+                Some(_) if !by_x => 0.0,
+                Some(Output::theta) if mechanism.beyond_stroke(x) => 0.0, // at its dead centre
+                Some(Output::theta) => {
+                    mechanism
+                        .crank
+                        .theta_and_slope(x)
+                        .map_err(|e| at("theta", e.into()))?
+                        .1
+                }
+                Some(Output::F_spring) => {
+                    Self::spring_slope(&mechanism, x).map_err(|e| at("F_spring", e))?
+                }
+                Some(Output::u_beam) => suspension.u_beam_slope(),
+                Some(Output::sigma) => {
+                    suspension
+                        .stress_and_slope(x)
+                        .map_err(|e| at("sigma", e.into()))?
+                        .1
+                }
+                None => {
+                    return Err(ModelError(format!(
+                        "value reference {unknown} is not an unknown of this model"
+                    )));
+                }
+            },
+        })
     }
 
     fn do_step(
@@ -423,7 +560,6 @@ impl Model for Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::interface::vr;
 
     fn set_real(p: &mut Plant, vr: ValueReference, x: f64) -> Result<(), ModelError> {
         fmi2_slave::set_variable(p, vr, |s| s.set_real(vr, x))
@@ -555,6 +691,101 @@ mod tests {
             get_real(&mut p, vr::sigma).unwrap().to_bits(),
             get_real(&mut copy, vr::sigma).unwrap().to_bits()
         );
+    }
+
+    #[test]
+    fn model_exchange_derivatives_are_the_equation_of_motion() {
+        let mut p = initialized();
+        set_real(&mut p, vr::F, 150e-6).unwrap();
+        p.set_continuous_states(&[30e-6, -0.25]).unwrap();
+        let mut dx = [0.0; 2];
+        p.derivatives(&mut dx).unwrap();
+        let s = p.running.unwrap().mechanism.shuttle;
+        let k = s.suspension.spring_force(30e-6).unwrap();
+        assert_eq!(dx[0], -0.25);
+        assert_eq!(dx[1], (150e-6 - s.c * -0.25 - k) / s.m);
+        let mut x = [0.0; 2];
+        p.continuous_states(&mut x);
+        assert_eq!(x, [30e-6, -0.25]);
+        // beyond the range: refused, naming x and the bound
+        let limit = s.suspension.x_limit();
+        p.set_continuous_states(&[1.01 * limit, 0.0]).unwrap();
+        let e = p.derivatives(&mut dx).unwrap_err();
+        assert!(e.0.contains("x = ") && e.0.contains("bound"), "{e:?}");
+        // a force whose acceleration overflows
+        p.set_continuous_states(&[0.0, 0.0]).unwrap();
+        set_real(&mut p, vr::F, 1e300).unwrap();
+        assert!(p.derivatives(&mut dx).unwrap_err().0.contains("overflows"));
+    }
+
+    #[test]
+    fn partials_match_central_differences() {
+        for model in [1, 2, 3] {
+            let mut p = Plant::new();
+            fmi2_slave::set_variable(&mut p, vr::stiffness_model, |s| {
+                s.set_integer(vr::stiffness_model, model)
+            })
+            .unwrap();
+            p.enter_initialization(Experiment {
+                tolerance: 1e-10,
+                start_time: 0.0,
+            })
+            .unwrap();
+            p.exit_initialization().unwrap();
+            let limit = p.running.unwrap().mechanism.shuttle.suspension.x_limit();
+            let unknowns = [
+                vr::der_x,
+                vr::der_v,
+                vr::x,
+                vr::v,
+                vr::theta,
+                vr::F_spring,
+                vr::u_beam,
+                vr::sigma,
+            ];
+            let value = |p: &mut Plant, u: ValueReference| -> f64 {
+                let mut dx = [0.0; 2];
+                match u {
+                    vr::der_x | vr::der_v => {
+                        p.derivatives(&mut dx).unwrap();
+                        dx[usize::from(u == vr::der_v)]
+                    }
+                    _ => p.get_real_output(u).unwrap(),
+                }
+            };
+            for x in [-0.9 * limit, -0.3 * limit, 0.05 * limit, 0.6 * limit] {
+                let (v, f) = (2.0, 1e-4);
+                for (known, h) in [(vr::x, 1e-6 * limit), (vr::v, 1e-5), (vr::F, 1e-9)] {
+                    let at = |p: &mut Plant, d: f64| {
+                        let (mut y, mut force) = ([x, v], f);
+                        match known {
+                            vr::x => y[0] += d,
+                            vr::v => y[1] += d,
+                            _ => force += d,
+                        }
+                        p.set_continuous_states(&y).unwrap();
+                        set_real(p, vr::F, force).unwrap();
+                    };
+                    for u in unknowns {
+                        at(&mut p, 0.0);
+                        let exact = p.partial_derivative(u, known).unwrap();
+                        let mut f_at = |d: f64| {
+                            at(&mut p, d);
+                            value(&mut p, u)
+                        };
+                        let fd = (f_at(h) - f_at(-h)) / (2.0 * h);
+                        let scale = exact.abs().max(fd.abs()).max(1e-300);
+                        // theta beyond the crank's stroke is constant: both 0 there
+                        assert!(
+                            (exact - fd).abs() <= 1e-5 * scale,
+                            "model {model}, d{u}/d{known} at x = {x:e}: {exact} vs {fd}"
+                        );
+                    }
+                }
+            }
+            // what is no known is refused
+            assert!(p.partial_derivative(vr::x, vr::m).is_err());
+        }
     }
 
     #[test]
