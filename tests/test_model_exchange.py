@@ -83,11 +83,6 @@ def plant_both(plant_fmu, tmp_path_factory) -> Library:
     return both(plant_fmu, tmp_path_factory, "me_plant")
 
 
-@pytest.fixture(scope="module")
-def controller_both(controller_fmu, tmp_path_factory) -> Library:
-    return both(controller_fmu, tmp_path_factory, "me_controller")
-
-
 @pytest.fixture
 def me(plant_both, make):
     """A factory of Model Exchange instances of the plant."""
@@ -469,19 +464,20 @@ def test_reset_returns_a_model_exchange_instance_to_instantiated(me):
 # ------------------------------------------------------------------------------------------------
 
 
-def test_model_exchange_is_refused_for_the_controller_and_its_functions_say_so(controller_both,
-                                                                             make):
+def test_model_exchange_is_refused_for_the_controller_which_does_not_export_its_functions(
+        controller_lib, make):
+    """The controller offers Co-Simulation only: fmi2Instantiate refuses fmi2ModelExchange with a
+    line saying so, and its binary does not carry the Model Exchange functions (a master that
+    wanted them would not load it as an ME FMU)."""
     with pytest.raises(AssertionError, match="offers Co-Simulation only"):
-        Instance(controller_both, "me", fmu_type=fmi2ModelExchange)
+        Instance(controller_lib, "me", fmu_type=fmi2ModelExchange)
     with pytest.raises(AssertionError, match="neither fmi2ModelExchange"):
-        Instance(controller_both, "bad", fmu_type=7)
-    c = make(controller_both)
+        Instance(controller_lib, "bad", fmu_type=7)
+    dll = controller_lib.api.dll
+    for function in ("fmi2SetTime", "fmi2EnterEventMode", "fmi2GetDerivatives"):
+        assert not hasattr(dll, function), function
+    c = make(controller_lib)
     c.initialize()
-    for function, args in [("fmi2SetTime", (0.0,)), ("fmi2EnterEventMode", ()),
-                           ("fmi2GetDerivatives", ((fmi2Real * 2)(), 2))]:
-        n = c.mark()
-        refused(c, c.call(function, *args), n, function,
-                "not supported by FeedbackLinearizingController")
     assert c.state() == "stepComplete"
 
 

@@ -148,9 +148,12 @@ def test_exports_exactly_the_fmi2_functions_the_xml_promises(binary):
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_each_xml_promises_the_fmi2_co_simulation_interface_alone(model):
+def test_each_xml_promises_the_interfaces_its_model_offers(model):
+    """The plant is Co-Simulation and Model Exchange, the controller Co-Simulation alone."""
     xml = ROOT / "modelDescription" / f"{model}.xml"
-    assert fmi2_exports.interfaces(xml) == ["co-simulation"]
+    offered = {"CompliantMechanism": ["co-simulation", "model-exchange"],
+               "FeedbackLinearizingController": ["co-simulation"]}[model]
+    assert fmi2_exports.interfaces(xml) == offered
 
 
 def test_the_function_list_is_the_one_fmpy_resolves_for_co_simulation():

@@ -286,11 +286,15 @@ def _me_calls():
 @pytest.fixture(scope="module")
 def both_libs(plant_fmu, controller_fmu, tmp_path_factory):
     """Both FMUs with the function tables of both interfaces (fmi2_harness.both)."""
-    return {"plant": both(plant_fmu, tmp_path_factory, "seq_plant"),
-            "controller": both(controller_fmu, tmp_path_factory, "seq_controller")}
+    return {"plant": both(plant_fmu, tmp_path_factory, "seq_plant")}
 
 
-@pytest.mark.parametrize("fmu, state", STATE_CASES, ids=[f"{f}-{s}" for f, s in STATE_CASES])
+# The controller offers Co-Simulation only and does not export the Model Exchange functions
+# (tests/test_portability.py checks its symbol table).
+ME_STATE_CASES = [(f, s) for f, s in STATE_CASES if f == "plant"]
+
+
+@pytest.mark.parametrize("fmu, state", ME_STATE_CASES, ids=[f"{f}-{s}" for f, s in ME_STATE_CASES])
 def test_model_exchange_functions_are_refused_in_every_co_simulation_state(both_libs, make, fmu,
                                                                            state):
     lib = both_libs[fmu]
@@ -301,8 +305,7 @@ def test_model_exchange_functions_are_refused_in_every_co_simulation_state(both_
         n = inst.mark()
         status = inst.call(function, *args)
         lines = [l.message for l in inst.lines(n) if l.status == fmi2Error]
-        due = (f"{function}: not allowed in state {state}" if fmu == "plant"
-               else f"{function}: not supported by FeedbackLinearizingController")
+        due = f"{function}: not allowed in state {state}"
         if status != fmi2Error or not any(due in m for m in lines):
             problems.append(f"{function} in {state}: status {status}, log {lines}")
         elif inst.state() != state:

@@ -106,6 +106,23 @@ pub const FUNCS: [Func; 44] = [
 ];
 
 impl Func {
+    /// Whether it is one of the Model Exchange functions.
+    pub fn model_exchange(self) -> bool {
+        matches!(
+            self,
+            F::EnterEventMode
+                | F::NewDiscreteStates
+                | F::EnterContinuousTimeMode
+                | F::CompletedIntegratorStep
+                | F::SetTime
+                | F::SetContinuousStates
+                | F::GetDerivatives
+                | F::GetEventIndicators
+                | F::GetContinuousStates
+                | F::GetNominalsOfContinuousStates
+        )
+    }
+
     pub fn index(self) -> usize {
         FUNCS.iter().position(|f| *f == self).expect("listed")
     }

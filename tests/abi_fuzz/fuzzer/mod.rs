@@ -247,7 +247,12 @@ impl Fuzzer {
             | F::GetDerivatives
             | F::GetEventIndicators
             | F::GetContinuousStates
-            | F::GetNominalsOfContinuousStates => self.model_exchange(k, i, f),
+            | F::GetNominalsOfContinuousStates => {
+                // A Co-Simulation-only FMU (the controller, side 1) does not export them.
+                if k == 0 {
+                    self.model_exchange(k, i, f)
+                }
+            }
         }
     }
 
