@@ -534,21 +534,28 @@ def run_case(
             if reference_fn is not None:
                 write_ref, in_ref = controller.writer(("x_ref_in", "v_ref_in", "a_ref_in"))
 
-            def feedthrough(k: int, t: float) -> float:
-                """Plant outputs -> controller -> plant F at t; records sample k; returns the
-                time spent in FMI calls."""
+            def exchange_in(k: int, t: float, feedthrough: bool) -> float:
+                """The exchange at t, recorded as sample k; returns the time spent in FMI calls.
+                feedthrough: set the controller's x, v (and the external reference) before its
+                outputs are read (initialization mode, the feedthrough order); else FMI 2.0's
+                order: both FMUs' outputs first, then the inputs wired from them."""
                 a = perf()
                 read_p()
                 for j, i in from_p:
                     in_cx[j] = out_p[i]
-                write_cx()
+                if feedthrough:
+                    write_cx()
                 b = perf()
                 if write_ref is not None:
                     in_ref[0], in_ref[1], in_ref[2] = reference_fn(t)
                 c = perf()
-                if write_ref is not None:
+                if write_ref is not None and feedthrough:
                     write_ref()
                 read_c()
+                if not feedthrough:
+                    write_cx()
+                    if write_ref is not None:
+                        write_ref()
                 for j, i in from_c:
                     in_pf[j] = out_c[i]
                 write_pf()
@@ -557,29 +564,11 @@ def run_case(
                 rec_c[k] = out_c
                 return (b - a) + (d - c)
 
+            def feedthrough(k: int, t: float) -> float:
+                return exchange_in(k, t, True)
+
             def standard(k: int, t: float) -> float:
-                """FMI 2.0's order: both FMUs' outputs at t first, then the inputs wired from
-                them (no fmi2GetXXX after an fmi2SetXXX until the next fmi2DoStep); records
-                sample k; returns the time spent in FMI calls."""
-                a = perf()
-                read_p()
-                read_c()
-                for j, i in from_p:
-                    in_cx[j] = out_p[i]
-                for j, i in from_c:
-                    in_pf[j] = out_c[i]
-                write_cx()
-                write_pf()
-                b = perf()
-                if write_ref is not None:
-                    in_ref[0], in_ref[1], in_ref[2] = reference_fn(t)
-                c = perf()
-                if write_ref is not None:
-                    write_ref()
-                d = perf()
-                rec_p[k] = out_p
-                rec_c[k] = out_c
-                return (b - a) + (d - c)
+                return exchange_in(k, t, False)
 
             exchange = standard if order == "standard" else feedthrough
             # Initialization mode (where a get may follow a set): the plant's x, v (from x0, v0)

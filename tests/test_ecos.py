@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
-import pathlib
 import zipfile
 from xml.etree import ElementTree as ET
 
@@ -21,16 +19,20 @@ from ecospy import EcosSimulation, EcosSimulationStructure, SimulationListener
 from fmpy import read_model_description
 
 from cosim import contract
-from cosim.master import run_case
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-SSP = ROOT / "dist" / "ClosedLoop.ssp"
-FMUS = {"plant": ROOT / "dist" / "CompliantMechanism.fmu",
-        "controller": ROOT / "dist" / "FeedbackLinearizingController.fmu"}
-CASES = ("case1", "case2")
-CRANK_TOL_DEG = 0.01
-PEAK_RTOL = 1e-6
-SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+from ssp_harness import (  # noqa: F401  (fixtures are used by name)
+    CASES,
+    CRANK_TOL_DEG,
+    FMUS,
+    PEAK_RTOL,
+    ROOT,
+    SSP,
+    SSV,
+    case_file,
+    load_case,
+    masters,
+    ssp,
+)
 SIGNALS = [f"{role}.{name}" for role in contract.ROLES for name in contract.OUTPUTS[role]]
 ENUMERATION_REASON = (
     "Ecos 0.7.2 leaves Enumeration variables out of its variable table (its FMI 2.0 model "
@@ -45,24 +47,8 @@ def ecos_name(signal: str) -> str:
     return f"{role}::{name}"
 
 
-def case_file(name: str) -> pathlib.Path:
-    return ROOT / "cases" / f"{name}.json"
 
 
-def load_case(name: str) -> dict:
-    return json.loads(case_file(name).read_text(encoding="utf-8"))
-
-
-@pytest.fixture(scope="module")
-def ssp() -> str:
-    if not SSP.exists():
-        pytest.fail(f"{SSP} is missing: run ./build_fmu.sh first")
-    return str(SSP)
-
-
-@pytest.fixture(scope="module")
-def masters() -> dict:
-    return {name: run_case(case_file(name), order="standard") for name in CASES}
 
 
 class Recorder(SimulationListener):

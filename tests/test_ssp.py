@@ -22,38 +22,26 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 from cosim import contract
 from cosim.master import run_case
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-SSP = ROOT / "dist" / "ClosedLoop.ssp"
-FMUS = {"plant": ROOT / "dist" / "CompliantMechanism.fmu",
-        "controller": ROOT / "dist" / "FeedbackLinearizingController.fmu"}
-CASES = ("case1", "case2")
-CRANK_TOL_DEG = 0.01  # agreement asked of every runner with the Python master
-PEAK_RTOL = 1e-6
-SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+from ssp_harness import (  # noqa: F401  (fixtures are used by name)
+    CASES,
+    CRANK_TOL_DEG,
+    FMUS,
+    PEAK_RTOL,
+    ROOT,
+    SSP,
+    SSV,
+    case_file,
+    load_case,
+    masters,
+    ssp,
+)
 
 sys.path.insert(0, str(ROOT / "scripts"))
 import build_ssp  # noqa: E402
 
 
-def case_file(name: str) -> pathlib.Path:
-    return ROOT / "cases" / f"{name}.json"
 
 
-def load_case(name: str) -> dict:
-    return json.loads(case_file(name).read_text(encoding="utf-8"))
-
-
-@pytest.fixture(scope="module")
-def ssp() -> str:
-    if not SSP.exists():
-        pytest.fail(f"{SSP} is missing: run ./build_fmu.sh first")
-    return str(SSP)
-
-
-@pytest.fixture(scope="module")
-def masters() -> dict:
-    """The Python master's run of each case, in FMI 2.0's order (what the SSP runners do)."""
-    return {name: run_case(case_file(name), order="standard") for name in CASES}
 
 
 def crank_error(theta_ref: np.ndarray, theta: np.ndarray) -> np.ndarray:

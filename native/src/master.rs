@@ -141,28 +141,11 @@ impl Wiring {
     /// Plant outputs → controller → plant inputs at one communication point, the sample into
     /// `row` (the plant's outputs, then the controller's).
     #[inline]
-    /// FMI 2.0's order (section 4.2.1): both FMUs' outputs first, then the inputs wired from
-    /// them, so no fmi2GetXXX follows an fmi2SetXXX before the next fmi2DoStep.
-    fn exchange_standard(
-        &mut self,
-        plant: &mut Slave,
-        controller: &mut Slave,
-        row: &mut [f64],
-    ) -> Result<(), CallFailure> {
-        let (p, c) = row.split_at_mut(self.plant_out.len());
-        plant.get_reals(&self.plant_out, p)?;
-        controller.get_reals(&self.controller_out, c)?;
-        for (v, &i) in self.controller_values.iter_mut().zip(&self.controller_from) {
-            *v = p[i];
-        }
-        for (v, &i) in self.plant_values.iter_mut().zip(&self.plant_from) {
-            *v = c[i];
-        }
-        controller.set_reals(&self.controller_in, &self.controller_values)?;
-        plant.set_reals(&self.plant_in, &self.plant_values)
-    }
-
-    /// The exchange of `order` (see the contract's rules).
+    /// The exchange at a communication point, in `order` (see the contract's rules):
+    /// "feedthrough" sets the controller's inputs before it reads the controller's outputs (as
+    /// in initialization mode, where a get may follow a set); "standard", FMI 2.0's order
+    /// (section 4.2.1), reads both FMUs' outputs first, so no fmi2GetXXX follows an fmi2SetXXX
+    /// before the next fmi2DoStep.
     fn exchange_in(
         &mut self,
         order: &str,
@@ -170,27 +153,19 @@ impl Wiring {
         controller: &mut Slave,
         row: &mut [f64],
     ) -> Result<(), CallFailure> {
-        match order {
-            "feedthrough" => self.exchange(plant, controller, row),
-            _ => self.exchange_standard(plant, controller, row),
-        }
-    }
-
-    /// Plant outputs -> controller inputs, then controller outputs -> plant inputs: a get after
-    /// a set at the same point (initialization mode, and the feedthrough order).
-    fn exchange(
-        &mut self,
-        plant: &mut Slave,
-        controller: &mut Slave,
-        row: &mut [f64],
-    ) -> Result<(), CallFailure> {
+        let feedthrough = order == "feedthrough";
         let (p, c) = row.split_at_mut(self.plant_out.len());
         plant.get_reals(&self.plant_out, p)?;
         for (v, &i) in self.controller_values.iter_mut().zip(&self.controller_from) {
             *v = p[i];
         }
-        controller.set_reals(&self.controller_in, &self.controller_values)?;
+        if feedthrough {
+            controller.set_reals(&self.controller_in, &self.controller_values)?;
+        }
         controller.get_reals(&self.controller_out, c)?;
+        if !feedthrough {
+            controller.set_reals(&self.controller_in, &self.controller_values)?;
+        }
         for (v, &i) in self.plant_values.iter_mut().zip(&self.plant_from) {
             *v = c[i];
         }
@@ -330,7 +305,7 @@ fn run_timed(
             record.plan(plan.experiment(t0 + d).map_err(Stop::Invalid)?.steps);
         }
         let n = record.steps_planned;
-        wiring.exchange(&mut plant, &mut controller, &mut scratch)?;
+        wiring.exchange_in("feedthrough", &mut plant, &mut controller, &mut scratch)?;
         plant.exit_initialization_mode()?;
         controller.exit_initialization_mode()?;
         record.limits = c
