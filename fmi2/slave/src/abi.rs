@@ -810,6 +810,15 @@ macro_rules! export_fmi2 {
         }
         const _: $ty = Some($name);
     };
+    (@states $name:ident, $ty:ident, $path:ident, $pt:ty, $method:ident) => {
+        /// # Safety
+        /// FMI 2.0 contract.
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $name(c: fmi2Component, x: $pt, n: usize) -> fmi2Status {
+            unsafe { abi::$path::<M>(c, stringify!($name), x, n, Instance::<M>::$method) }
+        }
+        const _: $ty = Some($name);
+    };
     ($model:ty) => {
         #[allow(non_snake_case)]
         mod fmi2_entry_points {
@@ -1116,45 +1125,11 @@ macro_rules! export_fmi2 {
             }
             const _: fmi2SetTimeTYPE = Some(fmi2SetTime);
 
-            /// # Safety
-            /// FMI 2.0 contract.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetContinuousStates(c: fmi2Component, x: *const fmi2Real, n: usize) -> fmi2Status {
-                unsafe { abi::states_in::<M>(c, "fmi2SetContinuousStates", x, n, Instance::<M>::set_continuous_states) }
-            }
-            const _: fmi2SetContinuousStatesTYPE = Some(fmi2SetContinuousStates);
-
-            /// # Safety
-            /// FMI 2.0 contract.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetDerivatives(c: fmi2Component, dx: *mut fmi2Real, n: usize) -> fmi2Status {
-                unsafe { abi::states_out::<M>(c, "fmi2GetDerivatives", dx, n, Instance::<M>::get_derivatives) }
-            }
-            const _: fmi2GetDerivativesTYPE = Some(fmi2GetDerivatives);
-
-            /// # Safety
-            /// FMI 2.0 contract.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetEventIndicators(c: fmi2Component, z: *mut fmi2Real, n: usize) -> fmi2Status {
-                unsafe { abi::states_out::<M>(c, "fmi2GetEventIndicators", z, n, Instance::<M>::get_event_indicators) }
-            }
-            const _: fmi2GetEventIndicatorsTYPE = Some(fmi2GetEventIndicators);
-
-            /// # Safety
-            /// FMI 2.0 contract.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetContinuousStates(c: fmi2Component, x: *mut fmi2Real, n: usize) -> fmi2Status {
-                unsafe { abi::states_out::<M>(c, "fmi2GetContinuousStates", x, n, Instance::<M>::get_continuous_states) }
-            }
-            const _: fmi2GetContinuousStatesTYPE = Some(fmi2GetContinuousStates);
-
-            /// # Safety
-            /// FMI 2.0 contract.
-            #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(c: fmi2Component, x: *mut fmi2Real, n: usize) -> fmi2Status {
-                unsafe { abi::states_out::<M>(c, "fmi2GetNominalsOfContinuousStates", x, n, Instance::<M>::get_nominals) }
-            }
-            const _: fmi2GetNominalsOfContinuousStatesTYPE = Some(fmi2GetNominalsOfContinuousStates);
+            $crate::export_fmi2!(@states fmi2SetContinuousStates, fmi2SetContinuousStatesTYPE, states_in, *const fmi2Real, set_continuous_states);
+            $crate::export_fmi2!(@states fmi2GetDerivatives, fmi2GetDerivativesTYPE, states_out, *mut fmi2Real, get_derivatives);
+            $crate::export_fmi2!(@states fmi2GetEventIndicators, fmi2GetEventIndicatorsTYPE, states_out, *mut fmi2Real, get_event_indicators);
+            $crate::export_fmi2!(@states fmi2GetContinuousStates, fmi2GetContinuousStatesTYPE, states_out, *mut fmi2Real, get_continuous_states);
+            $crate::export_fmi2!(@states fmi2GetNominalsOfContinuousStates, fmi2GetNominalsOfContinuousStatesTYPE, states_out, *mut fmi2Real, get_nominals);
         }
     };
 }
