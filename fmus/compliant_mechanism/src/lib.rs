@@ -9,7 +9,7 @@ pub mod interface {
 
 mod plant;
 
-pub use plant::{Plant, PlantSnapshot};
+pub use plant::{Plant, PlantState};
 
 #[cfg(fmi2_exports)]
 fmi2_slave::export_fmi2!(Plant);

@@ -137,43 +137,52 @@ struct Running {
     x_sigma: f64,
 }
 
-/// The CompliantMechanism model.
+/// The CompliantMechanism model: its state, and what is derived from it.
 #[derive(Debug, Clone)]
 pub struct Plant {
-    parameters: Parameters,
-    inputs: Inputs,
-    /// State (x [m], v [m/s]).
-    y: Vector2<f64>,
-    tolerance: f64,
-    /// The experiment's start time [s] (for the times the warnings name).
-    start_time: f64,
+    state: PlantState,
     /// Set when initialization ends.
     running: Option<Running>,
     /// Outputs of the current state (None: to be computed when read).
     outputs: Option<Outputs>,
-    /// Whether the stress is beyond sigma_ult / x beyond the stroke (one warning per excursion).
-    overstressed: bool,
-    beyond_stroke: bool,
     /// Work done by the integrator since instantiation.
     pub work: Work,
 }
 
-/// What an FMU state holds of the plant.
+/// Everything the plant carries from one call to the next: what an FMU state holds.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct PlantSnapshot {
+pub struct PlantState {
     parameters: Parameters,
     inputs: Inputs,
     /// (x [m], v [m/s]).
     y: [f64; 2],
     tolerance: f64,
+    /// The experiment's start time [s] (for the times the warnings name).
     start_time: f64,
+    /// Whether the stress is beyond sigma_ult / x beyond the stroke (one warning per excursion).
     overstressed: bool,
     beyond_stroke: bool,
-    /// The integrator's next step [s], once initialization has ended.
+    /// The integrator's next step [s], once initialization has ended (kept by the integrator
+    /// while it runs, written here when the state is saved).
     integrator_step: Option<f64>,
 }
 
 impl Plant {
+    /// A plant in `state`, with nothing derived from it yet.
+    fn from_state(state: PlantState) -> Self {
+        Plant {
+            state,
+            running: None,
+            outputs: None,
+            work: Work::default(),
+        }
+    }
+
+    /// (x, v) as the integrator takes it.
+    fn y(&self) -> Vector2<f64> {
+        Vector2::from(self.state.y)
+    }
+
     /// The rules each parameter obeys whatever the others are.
     fn check_fields(p: &Parameters) -> Result<(), ModelError> {
         p.mechanism.check()?;
@@ -188,11 +197,11 @@ impl Plant {
 
     /// Fixes the mechanism from the parameters (initialization ends, or a state is loaded).
     fn start(&mut self) -> Result<Running, ModelError> {
-        let mechanism = Mechanism::build(&self.parameters.mechanism)?;
+        let mechanism = Mechanism::build(&self.state.parameters.mechanism)?;
         Ok(Running {
             mechanism,
-            integrator: mechanism.shuttle.integrator(self.tolerance),
-            x_sigma: mechanism.x_at_stress(self.parameters.sigma_ult),
+            integrator: mechanism.shuttle.integrator(self.state.tolerance),
+            x_sigma: mechanism.x_at_stress(self.state.parameters.sigma_ult),
         })
     }
 
@@ -200,7 +209,7 @@ impl Plant {
     fn mechanism(&self) -> Result<Mechanism, ModelError> {
         match &self.running {
             Some(run) => Ok(run.mechanism),
-            None => Ok(Mechanism::build(&self.parameters.mechanism)?),
+            None => Ok(Mechanism::build(&self.state.parameters.mechanism)?),
         }
     }
 
@@ -214,9 +223,11 @@ impl Plant {
             return Ok(o);
         }
         let outputs = match &self.running {
-            Some(run) => run.mechanism.outputs(&self.y)?,
+            Some(run) => run.mechanism.outputs(&self.y())?,
             // In initialization mode the outputs follow the parameters as they are set.
-            None => return Ok(Mechanism::build(&self.parameters.mechanism)?.outputs(&self.y)?),
+            None => {
+                return Ok(Mechanism::build(&self.state.parameters.mechanism)?.outputs(&self.y())?);
+            }
         };
         self.outputs = Some(outputs);
         Ok(outputs)
@@ -225,13 +236,13 @@ impl Plant {
     /// Watches the excursions that deserve a warning, once each (the stress beyond sigma_ult,
     /// x beyond the crank's stroke); `since_start` [s] is the time since the start.
     fn watch(&mut self, since_start: f64, warnings: &mut Vec<String>) {
-        let t = self.start_time + since_start;
+        let t = self.state.start_time + since_start;
         let Some(run) = self.running.as_ref() else {
             return;
         };
-        let x = self.y[0];
+        let x = self.state.y[0];
         let over = x.abs() >= run.x_sigma;
-        if over && !self.overstressed {
+        if over && !self.state.overstressed {
             let sigma = run
                 .mechanism
                 .shuttle
@@ -240,17 +251,17 @@ impl Plant {
                 .unwrap_or(f64::NAN);
             warnings.push(format!(
                 "sigma = {sigma:.4e} Pa exceeds sigma_ult = {:.4e} Pa at t = {t:e} s (x = {x:.4e} m)",
-                self.parameters.sigma_ult
+                self.state.parameters.sigma_ult
             ));
         }
-        self.overstressed = over;
+        self.state.overstressed = over;
         let beyond = run.mechanism.beyond_stroke(x);
-        if beyond && !self.beyond_stroke {
+        if beyond && !self.state.beyond_stroke {
             warnings.push(format!(
                 "x = {x:.4e} m is beyond the crank's stroke at t = {t:e} s: theta stays at its dead centre"
             ));
         }
-        self.beyond_stroke = beyond;
+        self.state.beyond_stroke = beyond;
     }
 }
 
@@ -258,32 +269,30 @@ impl Model for Plant {
     fmi2_slave::model_interface!(interface);
     type Parameters = Parameters;
     type Inputs = Inputs;
-    type Snapshot = PlantSnapshot;
+    type Snapshot = PlantState;
 
     fn new() -> Self {
         let parameters = Parameters::default();
-        Plant {
-            y: Vector2::new(parameters.x0, parameters.v0),
+        Plant::from_state(PlantState {
+            y: [parameters.x0, parameters.v0],
             parameters,
             inputs: Inputs::default(),
             tolerance: Self::DEFAULT_TOLERANCE,
             start_time: 0.0,
-            running: None,
-            outputs: None,
             overstressed: false,
             beyond_stroke: false,
-            work: Work::default(),
-        }
+            integrator_step: None,
+        })
     }
 
     fn parameters(&self) -> &Parameters {
-        &self.parameters
+        &self.state.parameters
     }
     fn inputs(&self) -> &Inputs {
-        &self.inputs
+        &self.state.inputs
     }
     fn inputs_mut(&mut self) -> &mut Inputs {
-        &mut self.inputs
+        &mut self.state.inputs
     }
 
     fn check_parameter(p: &Parameters, _vr: ValueReference) -> Result<(), ModelError> {
@@ -293,9 +302,9 @@ impl Model for Plant {
     fn set_parameters(&mut self, parameters: Parameters) {
         // Until initialization ends the state follows the initial values as they are set.
         if self.running.is_none() {
-            self.y = Vector2::new(parameters.x0, parameters.v0);
+            self.state.y = [parameters.x0, parameters.v0];
         }
-        self.parameters = parameters;
+        self.state.parameters = parameters;
         self.outputs = None;
     }
 
@@ -306,8 +315,8 @@ impl Model for Plant {
             )));
         };
         Ok(match output {
-            Output::x => self.y[0],
-            Output::v => self.y[1],
+            Output::x => self.state.y[0],
+            Output::v => self.state.y[1],
             Output::theta => self.current_outputs()?.theta,
             Output::F_spring => self.current_outputs()?.f_spring,
             Output::u_beam => self.current_outputs()?.u_beam,
@@ -316,23 +325,23 @@ impl Model for Plant {
     }
 
     fn enter_initialization(&mut self, experiment: Experiment) -> Result<(), ModelError> {
-        self.tolerance = experiment.tolerance;
-        self.start_time = experiment.start_time;
+        self.state.tolerance = experiment.tolerance;
+        self.state.start_time = experiment.start_time;
         Ok(())
     }
 
     fn exit_initialization(&mut self) -> Result<(), ModelError> {
         let run = self.start()?;
-        let y = Vector2::new(self.parameters.x0, self.parameters.v0);
+        let y = Vector2::new(self.state.parameters.x0, self.state.parameters.v0);
         let outputs = run
             .mechanism
             .outputs(&y)
             .map_err(|e| ModelError(format!("initial state: {e}")))?;
-        self.y = y;
+        self.state.y = [y[0], y[1]];
         self.outputs = Some(outputs);
         self.running = Some(run);
-        self.overstressed = y[0].abs() >= run.x_sigma;
-        self.beyond_stroke = run.mechanism.beyond_stroke(y[0]);
+        self.state.overstressed = y[0].abs() >= run.x_sigma;
+        self.state.beyond_stroke = run.mechanism.beyond_stroke(y[0]);
         Ok(())
     }
 
@@ -340,20 +349,13 @@ impl Model for Plant {
         self.running.is_some()
     }
 
-    fn snapshot(&self) -> PlantSnapshot {
-        PlantSnapshot {
-            parameters: self.parameters.clone(),
-            inputs: self.inputs,
-            y: [self.y[0], self.y[1]],
-            tolerance: self.tolerance,
-            start_time: self.start_time,
-            overstressed: self.overstressed,
-            beyond_stroke: self.beyond_stroke,
-            integrator_step: self.running.map(|run| run.integrator.h_next),
-        }
+    fn snapshot(&self) -> PlantState {
+        let mut state = self.state.clone();
+        state.integrator_step = self.running.map(|run| run.integrator.h_next);
+        state
     }
 
-    fn restore(s: PlantSnapshot) -> Result<Self, ModelError> {
+    fn restore(s: PlantState) -> Result<Self, ModelError> {
         Self::restore_in(s, Interface::CoSimulation)
     }
 
@@ -361,7 +363,7 @@ impl Model for Plant {
     /// edge), and a state that is not is refused; in Model Exchange the master sets the states
     /// and may leave the range (the derivatives are refused there, with fmi2Discard), so such a
     /// state restores as it was saved.
-    fn restore_in(s: PlantSnapshot, interface: Interface) -> Result<Self, ModelError> {
+    fn restore_in(s: PlantState, interface: Interface) -> Result<Self, ModelError> {
         Self::check_fields(&s.parameters)?;
         let finite = |what: &str, x: f64| {
             if x.is_finite() {
@@ -374,22 +376,18 @@ impl Model for Plant {
         for (what, x) in [("x0", s.parameters.x0), ("v0", s.parameters.v0)] {
             finite(what, x)?;
         }
-        let y = Vector2::new(finite("x", s.y[0])?, finite("v", s.y[1])?);
+        finite("x", s.y[0])?;
+        finite("v", s.y[1])?;
+        finite("start time", s.start_time)?;
         if !(s.tolerance > 0.0 && s.tolerance < 1.0) {
             return Err(ModelError(format!(
                 "FMU state holds the tolerance {}",
                 s.tolerance
             )));
         }
-        let mut plant = Plant::new();
-        plant.parameters = s.parameters;
-        plant.inputs = s.inputs;
-        plant.y = y;
-        plant.tolerance = s.tolerance;
-        plant.start_time = finite("start time", s.start_time)?;
-        plant.overstressed = s.overstressed;
-        plant.beyond_stroke = s.beyond_stroke;
-        if let Some(h_next) = s.integrator_step {
+        let integrator_step = s.integrator_step;
+        let mut plant = Plant::from_state(s);
+        if let Some(h_next) = integrator_step {
             if !(h_next.is_finite() && h_next >= 0.0) {
                 return Err(ModelError(format!(
                     "FMU state holds the integrator step {h_next}"
@@ -398,7 +396,7 @@ impl Model for Plant {
             let mut run = plant.start()?;
             run.integrator.h_next = h_next;
             if interface == Interface::CoSimulation {
-                run.mechanism.outputs(&plant.y)?;
+                run.mechanism.outputs(&plant.y())?;
             }
             plant.running = Some(run);
         }
@@ -406,26 +404,26 @@ impl Model for Plant {
     }
 
     fn continuous_states(&self, x: &mut [f64]) {
-        x.copy_from_slice(self.y.as_slice());
+        x.copy_from_slice(&self.state.y);
     }
 
     fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError> {
-        self.y = Vector2::new(x[0], x[1]);
+        self.state.y = [x[0], x[1]];
         self.outputs = None;
         Ok(())
     }
 
     fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), ModelError> {
         let mechanism = self.mechanism()?;
-        let [x, v] = [self.y[0], self.y[1]];
+        let [x, v] = [self.state.y[0], self.state.y[1]];
         // k_NF from the jet, as the Co-Simulation step takes it (bit-identical to spring_force)
         let k = mechanism.shuttle.suspension.spring_jet(x)?[0];
         let Shuttle { m, c, .. } = mechanism.shuttle;
-        let a = (self.inputs.F - c * v - k) / m;
+        let a = (self.state.inputs.F - c * v - k) / m;
         if !a.is_finite() {
             return Err(ModelError(format!(
                 "der(v) = (F - c v - F_spring) / m overflows at F = {:e} N, v = {v:e} m/s, x = {x:e} m",
-                self.inputs.F
+                self.state.inputs.F
             )));
         }
         dx[0] = v;
@@ -437,7 +435,7 @@ impl Model for Plant {
     /// of a vibration of that amplitude at the natural frequency for v; 1 where the parameters
     /// do not give finite ones.
     fn nominals(&self, nominals: &mut [f64]) {
-        let p = &self.parameters.mechanism;
+        let p = &self.state.parameters.mechanism;
         let x = 0.1 * p.n_series as f64 * p.l_beam;
         let k = 3.0 * p.n_parallel as f64 * p.e * p.i / (p.n_series as f64 * p.l_beam.powi(3));
         let v = x * (k / p.m).sqrt();
@@ -460,7 +458,7 @@ impl Model for Plant {
         known: ValueReference,
     ) -> Result<f64, ModelError> {
         let mechanism = self.mechanism()?;
-        let x = self.y[0];
+        let x = self.state.y[0];
         let Shuttle { m, c, suspension } = mechanism.shuttle;
         // the knowns: x, v or F (the partials by F are 1/m for der(v), 0 for the rest)
         let (by_x, by_v) = match known {
@@ -527,20 +525,20 @@ impl Model for Plant {
         // clock reads (at t = 1.7e9 s a double resolves only 2.4e-7 s).
         let result = run.mechanism.shuttle.advance(
             &mut run.integrator,
-            self.y,
-            self.inputs.F,
+            Vector2::from(self.state.y),
+            self.state.inputs.F,
             h,
             &mut self.work,
         );
         self.outputs = None;
         match result {
             Ok(y) => {
-                self.y = y;
+                self.state.y = [y[0], y[1]];
                 self.watch(since_start + h, warnings);
                 Ok(())
             }
             Err(stopped) => {
-                self.y = stopped.y;
+                self.state.y = [stopped.y[0], stopped.y[1]];
                 self.watch(since_start + stopped.t, warnings);
                 let message = match stopped.reason {
                     StopReason::Refused(e) => e.to_string(),
@@ -586,9 +584,9 @@ mod tests {
     #[test]
     fn defaults_come_from_the_model_description() {
         let p = Plant::new();
-        assert_eq!(p.parameters.mechanism.m, 4.025e-12);
-        assert_eq!(p.parameters.mechanism.n_series, 4);
-        assert_eq!(p.parameters.sigma_ult, 9.3e8);
+        assert_eq!(p.state.parameters.mechanism.m, 4.025e-12);
+        assert_eq!(p.state.parameters.mechanism.n_series, 4);
+        assert_eq!(p.state.parameters.sigma_ult, 9.3e8);
     }
 
     #[test]
@@ -623,7 +621,7 @@ mod tests {
             .unwrap();
             p.exit_initialization().map(|()| p)
         };
-        let defaults = Plant::new().parameters.mechanism;
+        let defaults = Plant::new().state.parameters.mechanism;
         let k = defaults.suspension().unwrap().linear_stiffness();
         let c_max = 1e4 * 2.0 * (k * defaults.m).sqrt();
         // just below: a 20 ns step goes through, at the damped motion's pace
@@ -665,7 +663,7 @@ mod tests {
             panic!("{outcome:?}")
         };
         assert!(reached > 0.0 && reached < 1e-6, "{reached} s into the step");
-        assert!(p.y.iter().all(|v| v.is_finite()));
+        assert!(p.state.y.iter().all(|v| v.is_finite()));
     }
 
     #[test]
@@ -685,8 +683,8 @@ mod tests {
             p.do_step(t, 2e-8, &mut w).unwrap();
             copy.do_step(t, 2e-8, &mut w).unwrap();
         }
-        assert_eq!(p.y[0].to_bits(), copy.y[0].to_bits());
-        assert_eq!(p.y[1].to_bits(), copy.y[1].to_bits());
+        assert_eq!(p.state.y[0].to_bits(), copy.state.y[0].to_bits());
+        assert_eq!(p.state.y[1].to_bits(), copy.state.y[1].to_bits());
         assert_eq!(
             get_real(&mut p, vr::sigma).unwrap().to_bits(),
             get_real(&mut copy, vr::sigma).unwrap().to_bits()
@@ -808,7 +806,10 @@ mod tests {
                 .stress(x)
                 .unwrap()
         };
-        assert!((sigma(x_sigma) - p.parameters.sigma_ult).abs() < 1e-6 * p.parameters.sigma_ult);
+        assert!(
+            (sigma(x_sigma) - p.state.parameters.sigma_ult).abs()
+                < 1e-6 * p.state.parameters.sigma_ult
+        );
         let mut w = Vec::new();
         let beyond = 1.2
             * p.running
