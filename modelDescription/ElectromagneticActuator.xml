@@ -41,6 +41,12 @@
         <Item name="voltage" value="2" description="the voltage V_cmd is applied, clamped to +-V_max"/>
       </Enumeration>
     </SimpleType>
+    <SimpleType name="CommandDelay" description="When a command set at a communication point starts to drive the coil">
+      <Enumeration>
+        <Item name="immediate" value="1" description="over the step that starts at that point"/>
+        <Item name="one_step" value="2" description="over the step after it, as a digital controller with a one-sample computation delay (a double-buffered DAC loaded at each sample) applies it; the first step is driven by the first command"/>
+      </Enumeration>
+    </SimpleType>
   </TypeDefinitions>
 
   <LogCategories>
@@ -59,7 +65,7 @@
       <Real unit="N" displayUnit="µN" start="0"/></ScalarVariable>
     <!-- 3 --> <ScalarVariable name="v" valueReference="3" causality="input" variability="continuous" description="shuttle velocity (the plant's output v), for the back-EMF K_f v; held over each step">
       <Real unit="m/s" start="0"/></ScalarVariable>
-    <!-- 4 --> <ScalarVariable name="F" valueReference="30" causality="output" variability="continuous" initial="calculated" description="force on the shuttle, K_f i (for the plant's input F); depends on no input directly: the current is a state; its first two time derivatives (fmi2GetRealOutputDerivatives) are those at the inputs as set, held over the next step">
+    <!-- 4 --> <ScalarVariable name="F" valueReference="30" causality="output" variability="continuous" initial="calculated" description="force on the shuttle, K_f i (for the plant's input F); depends on no input directly: the current is a state; its first two time derivatives (fmi2GetRealOutputDerivatives) are those over the next step: of the inputs as set (command_delay = immediate), or of the command set at the previous point and v as set (one_step)">
       <Real unit="N" displayUnit="µN"/></ScalarVariable>
     <!-- 5 --> <ScalarVariable name="i" valueReference="31" causality="output" variability="continuous" initial="calculated" description="coil current (the state)">
       <Real unit="A" displayUnit="mA"/></ScalarVariable>
@@ -83,6 +89,10 @@
       <Enumeration declaredType="Drive" start="1"/></ScalarVariable>
     <!-- 15 --> <ScalarVariable name="drive_int" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="drive as an Integer, for masters that cannot set an Enumeration (Ecos): the same value, 1 current_amplifier, 2 voltage; setting either sets both">
       <Integer start="1" min="1" max="2"/></ScalarVariable>
+    <!-- 16 --> <ScalarVariable name="command_delay" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="when a command (V_cmd or F_cmd) set at a communication point drives the coil: 1 immediate (over the next step), 2 one_step (over the step after it: the outputs and their derivatives at a point then depend on no input set there, which makes a loop exact in FMI 2.0's calling order)">
+      <Enumeration declaredType="CommandDelay" start="1"/></ScalarVariable>
+    <!-- 17 --> <ScalarVariable name="command_delay_int" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="command_delay as an Integer, for masters that cannot set an Enumeration (Ecos): the same value, 1 immediate, 2 one_step; setting either sets both">
+      <Integer start="1" min="1" max="2"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -95,8 +105,8 @@
     <InitialUnknowns>
       <Unknown index="4" dependencies="10 13"/>
       <Unknown index="5" dependencies="13"/>
-      <Unknown index="6" dependencies="1 2 3 8 9 10 11 12 13 14 15"/>
-      <Unknown index="7" dependencies="1 2 3 8 9 10 11 12 13 14 15"/>
+      <Unknown index="6" dependencies="1 2 3 8 9 10 11 12 13 14 15 16 17"/>
+      <Unknown index="7" dependencies="1 2 3 8 9 10 11 12 13 14 15 16 17"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -73,6 +73,12 @@
         <Item name="coil" value="2" description="a moving coil driven by the voltage V_cmd (R_coil, L_coil, K_f, V_max): feedback linearization of x, v and the coil current i, relative degree 3"/>
       </Enumeration>
     </SimpleType>
+    <SimpleType name="CommandDelay" description="When the actuator applies a voltage the controller outputs at a communication point (the ElectromagneticActuator's command_delay)">
+      <Enumeration>
+        <Item name="immediate" value="1" description="over the step that starts at that point"/>
+        <Item name="one_step" value="2" description="over the step after it (a one-sample computation delay): the controller designs each voltage for the state it predicts one step ahead, through the voltage it gave at the point before"/>
+      </Enumeration>
+    </SimpleType>
   </TypeDefinitions>
 
   <LogCategories>
@@ -183,6 +189,10 @@
       <Real unit="A" displayUnit="mA" start="0"/></ScalarVariable>
     <!-- 49 --> <ScalarVariable name="V_cmd" valueReference="60" causality="output" variability="continuous" initial="calculated" description="voltage command for the actuator's input V_cmd, held over the next step, within +-V_max (actuator = coil; 0 with ideal_force); taken as held like F: the first F or V_cmd read at a point">
       <Real unit="V"/></ScalarVariable>
+    <!-- 50 --> <ScalarVariable name="command_delay" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="when the actuator applies V_cmd (actuator = coil; set it as on the ElectromagneticActuator): 1 immediate, over the next step; 2 one_step, over the step after it, which the controller predicts through (FMI 2.0's calling order is then exact)">
+      <Enumeration declaredType="CommandDelay" start="1"/></ScalarVariable>
+    <!-- 51 --> <ScalarVariable name="command_delay_int" valueReference="62" causality="parameter" variability="fixed" initial="exact" description="command_delay as an Integer, for masters that cannot set an Enumeration (Ecos): the same value, 1 immediate, 2 one_step; setting either sets both">
+      <Integer start="1" min="1" max="2"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -200,7 +210,7 @@
       <Unknown index="49" dependencies="1 2 3 4 5 48"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="6" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48"/>
+      <Unknown index="6" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48 50 51"/>
       <Unknown index="7" dependencies="3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37"/>
       <Unknown index="8" dependencies="4 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37"/>
       <Unknown index="9" dependencies="5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37"/>
@@ -209,9 +219,9 @@
       <Unknown index="12" dependencies="1 3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37"/>
       <Unknown index="13" dependencies="1 3 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37"/>
       <Unknown index="35" dependencies="25 31 32 37"/>
-      <Unknown index="38" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48"/>
-      <Unknown index="39" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48"/>
-      <Unknown index="49" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48"/>
+      <Unknown index="38" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48 50 51"/>
+      <Unknown index="39" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48 50 51"/>
+      <Unknown index="49" dependencies="1 2 3 4 5 14 15 16 17 18 20 21 22 23 24 25 26 27 28 29 30 31 32 33 34 36 37 40 41 42 43 44 45 46 47 48 50 51"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

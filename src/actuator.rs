@@ -33,6 +33,24 @@ pub struct Coil {
     pub v_max: f64,
 }
 
+/// When a command set at a communication point starts to drive the coil: the actuator's
+/// `command_delay` (Enumeration `CommandDelay`), and the controller's model of it.
+///
+/// With `OneStep` the command of a point drives the step after the one that starts there, as
+/// the register of a double-buffered DAC loaded at every sample does (a digital controller's
+/// one-sample computation delay). The force's derivatives at a point are then those of a command
+/// set one point earlier: known before the master sets anything there, so a master that follows
+/// FMI 2.0's order (outputs read, then inputs set) passes the plant the force the coil will
+/// really apply (docs/physics.md §8.7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum CommandDelay {
+    /// The command drives the step that starts where it is set.
+    #[default]
+    Immediate = 1,
+    /// It drives the step after that one; the first step is driven by the first command.
+    OneStep = 2,
+}
+
 /// What drives the coil, held over a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Drive {

@@ -721,6 +721,23 @@ fn actuator_seeds() -> Vec<(&'static str, Vec<u8>)> {
     out.push(("voltage", i.save_state().expect("save")));
     expect_ok(i.terminate(), "terminate");
     out.push(("terminated", i.save_state().expect("save")));
+    // a latched command and a velocity history (command_delay = one_step)
+    let mut i = Instance::<Actuator>::new(logger::<Actuator>());
+    expect_ok(
+        i.set_integer(&[vr(v, "drive"), vr(v, "command_delay")], &[2, 2]),
+        "voltage drive, one step",
+    );
+    expect_ok(i.enter_initialization_mode(), "enter");
+    expect_ok(i.exit_initialization_mode(), "exit");
+    for k in 0..5 {
+        let s = k as f64;
+        expect_ok(
+            i.set_real(&[vr(v, "V_cmd"), vr(v, "v")], &[0.1 * s, s]),
+            "inputs",
+        );
+        expect_ok(i.do_step(s * 2e-8, 2e-8), "step");
+    }
+    out.push(("one-step", i.save_state().expect("save")));
     // the current amplifier against its supply limit
     let mut i = Instance::<Actuator>::new(logger::<Actuator>());
     expect_ok(

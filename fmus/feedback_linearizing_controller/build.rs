@@ -9,5 +9,10 @@ fn main() {
         .enumeration("InputHold", "::compliant_physics::control::law::Hold")
         .integer_twin("hold_int", "hold")
         .integer_twin("actuator_int", "actuator")
+        .enumeration(
+            "CommandDelay",
+            "::compliant_physics::actuator::CommandDelay",
+        )
+        .integer_twin("command_delay_int", "command_delay")
         .build("../../modelDescription/FeedbackLinearizingController.xml");
 }

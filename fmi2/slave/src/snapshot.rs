@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 /// Marks the start of a serialized state.
 const MAGIC: &[u8; 8] = b"CFMUSTv\0";
 /// Bumped whenever the layout of any model's snapshot changes.
-pub const FORMAT_VERSION: u16 = 5;
+pub const FORMAT_VERSION: u16 = 6;
 
 #[derive(serde::Serialize, serde::Deserialize)]
 struct Header<'a> {

@@ -4,9 +4,15 @@
 //! and the coil's current is advanced by the exact piecewise-exponential solution. F and i are
 //! functions of the state alone, so a master may read them before it sets the inputs of the
 //! point: in a loop with the plant and the controller there is no algebraic loop.
+//!
+//! With `command_delay = one_step` a command set at a point is latched and drives the step after
+//! the next (the first step is driven by the first command): the derivatives of F at a point are
+//! then those of a command set one point earlier, whatever a master sets there. Their back-EMF
+//! is that of the v set at the point; read before it is set (FMI 2.0's order), of the v
+//! extrapolated from the two points before, which differs from it by O(h²).
 
 use crate::interface::{self, Drive as DriveParameter, Inputs, Output, Parameters};
-use compliant_physics::actuator::{Coil, Drive};
+use compliant_physics::actuator::{Coil, CommandDelay, Drive};
 use fmi2_slave::{Experiment, Model, ModelError, StepError, ValueReference};
 
 /// The ElectromagneticActuator model: its state, and the coil fixed when initialization ends.
@@ -26,6 +32,17 @@ pub struct ActuatorState {
     i: f64,
     /// Whether initialization has ended.
     initialized: bool,
+    /// With `command_delay = one_step`: the commands (V_cmd [V], F_cmd [N]) set at the previous
+    /// point, which drive the step from this one; None before the first step.
+    latched: Option<[f64; 2]>,
+    /// Whether an input was set at the current point (since the last step).
+    inputs_set: bool,
+    /// The velocities v [m/s] held over the two steps before this point, each with the time
+    /// [s since the start] its step began, older first: what v at this point is extrapolated
+    /// from before it is set.
+    velocities: [Option<(f64, f64)>; 2],
+    /// The current point [s since the start].
+    t: f64,
 }
 
 impl Actuator {
@@ -54,15 +71,40 @@ impl Actuator {
         }
     }
 
-    /// The drive as the inputs and parameters hold it now.
+    /// The commands (V_cmd, F_cmd) that drive the step from the current point: those set here,
+    /// or with `command_delay = one_step` those latched at the previous point (from the second
+    /// step on).
+    fn commands(&self) -> [f64; 2] {
+        let inputs = &self.state.inputs;
+        match (self.state.parameters.command_delay, self.state.latched) {
+            (CommandDelay::OneStep, Some(latched)) => latched,
+            _ => [inputs.V_cmd, inputs.F_cmd],
+        }
+    }
+
+    /// The velocity [m/s] over the step from the current point: v as set; with
+    /// `command_delay = one_step`, before v is set at this point, the straight line through the
+    /// velocities of the two points before, at this point (the outputs' derivatives are then
+    /// those of the coming step to O(h²), whenever a master reads them).
+    fn velocity_ahead(&self) -> f64 {
+        let s = &self.state;
+        if s.parameters.command_delay != CommandDelay::OneStep || s.inputs_set {
+            return s.inputs.v;
+        }
+        match s.velocities {
+            [Some((t0, v0)), Some((t1, v1))] if t1 > t0 => v1 + (v1 - v0) * (s.t - t1) / (t1 - t0),
+            _ => s.inputs.v,
+        }
+    }
+
+    /// The drive over the step from the current point, as the inputs and parameters hold it now.
     fn drive(&self) -> Drive {
         let p = &self.state.parameters;
+        let [v_cmd, f_cmd] = self.commands();
         match p.drive {
-            DriveParameter::Voltage => Drive::Voltage {
-                v_cmd: self.state.inputs.V_cmd,
-            },
+            DriveParameter::Voltage => Drive::Voltage { v_cmd },
             DriveParameter::CurrentAmplifier => Drive::CurrentAmplifier {
-                f_cmd: self.state.inputs.F_cmd,
+                f_cmd,
                 omega: std::f64::consts::TAU * p.amplifier_bandwidth,
             },
         }
@@ -83,6 +125,10 @@ impl Model for Actuator {
                 parameters,
                 inputs: Inputs::default(),
                 initialized: false,
+                latched: None,
+                inputs_set: false,
+                velocities: [None; 2],
+                t: 0.0,
             },
             coil: None,
         }
@@ -96,6 +142,9 @@ impl Model for Actuator {
     }
     fn inputs_mut(&mut self) -> &mut Inputs {
         &mut self.state.inputs
+    }
+    fn inputs_changed(&mut self) {
+        self.state.inputs_set = true;
     }
 
     fn check_parameter(p: &Parameters, _vr: ValueReference) -> Result<(), ModelError> {
@@ -136,7 +185,8 @@ impl Model for Actuator {
     }
 
     /// The first (order 1) or second (order 2) time derivative of an output at the current
-    /// state with the inputs as set (held over the next step): exact, from the coil's equation.
+    /// state, under the drive of the next step (see [`Actuator::commands`]) and its velocity
+    /// ([`Actuator::velocity_ahead`]): exact, from the coil's equation.
     fn output_derivative(&mut self, vr: ValueReference, order: i32) -> Result<f64, ModelError> {
         let Some(output) = Output::of(vr) else {
             return Err(ModelError(format!(
@@ -144,7 +194,7 @@ impl Model for Actuator {
             )));
         };
         let coil = self.coil()?;
-        let (drive, i, v) = (self.drive(), self.state.i, self.state.inputs.v);
+        let (drive, i, v) = (self.drive(), self.state.i, self.velocity_ahead());
         let (di, d2i) = coil.current_derivatives(drive, i, v);
         let voltage = coil.voltage(drive, i, v);
         let dv = coil.voltage_slope(drive, i, v);
@@ -195,7 +245,20 @@ impl Model for Actuator {
             ("input v", s.inputs.v),
             ("i0", s.parameters.i0),
             ("current i", s.i),
+            ("latched V_cmd", s.latched.map_or(0.0, |[v, _]| v)),
+            ("latched F_cmd", s.latched.map_or(0.0, |[_, f]| f)),
+            ("time", s.t),
         ];
+        let velocities_finite = s
+            .velocities
+            .iter()
+            .flatten()
+            .all(|(t, v)| t.is_finite() && v.is_finite());
+        if !velocities_finite || s.t < 0.0 {
+            return Err(ModelError(
+                "FMU state holds a non-finite velocity history or a negative time".into(),
+            ));
+        }
         if let Some((what, x)) = numbers.iter().find(|(_, x)| !x.is_finite()) {
             return Err(ModelError(format!("FMU state holds the {what} {x}")));
         }
@@ -209,7 +272,7 @@ impl Model for Actuator {
 
     fn do_step(
         &mut self,
-        _since_start: f64,
+        since_start: f64,
         h: f64,
         _warnings: &mut Vec<String>,
     ) -> Result<(), StepError> {
@@ -222,6 +285,12 @@ impl Model for Actuator {
             StepError::Refused(format!("{e}: the coil's equation overflows with it"))
         })?;
         self.state.i = i;
+        if self.state.parameters.command_delay == CommandDelay::OneStep {
+            self.state.latched = Some([self.state.inputs.V_cmd, self.state.inputs.F_cmd]);
+        }
+        self.state.velocities = [self.state.velocities[1], Some((since_start, v))];
+        self.state.t = since_start + h;
+        self.state.inputs_set = false;
         Ok(())
     }
 }
@@ -247,6 +316,70 @@ mod tests {
         .unwrap();
         a.exit_initialization().unwrap();
         a
+    }
+
+    fn one_step(a: &mut Actuator) {
+        fmi2_slave::set_variable(a, vr::command_delay, |s| {
+            s.set_integer(vr::command_delay, 2)
+        })
+        .unwrap();
+    }
+
+    fn derivatives(a: &mut Actuator) -> [f64; 2] {
+        [1, 2].map(|order| a.output_derivative(vr::F, order).unwrap())
+    }
+
+    #[test]
+    fn with_one_step_a_command_drives_the_step_after_the_next() {
+        let commands = [0.3, -0.7, 1.1, 0.2, 0.0, 0.9];
+        let h = 2e-8;
+        let mut delayed = initialized(true);
+        one_step(&mut delayed);
+        let mut direct = initialized(true);
+        let mut w = Vec::new();
+        for (k, &c) in commands.iter().enumerate() {
+            set_real(&mut delayed, vr::V_cmd, c).unwrap();
+            // the first command drives the first two steps, then each the one after its own
+            set_real(&mut direct, vr::V_cmd, commands[k.saturating_sub(1)]).unwrap();
+            let t = k as f64 * h;
+            delayed.do_step(t, h, &mut w).unwrap();
+            direct.do_step(t, h, &mut w).unwrap();
+            assert_eq!(
+                delayed.state.i.to_bits(),
+                direct.state.i.to_bits(),
+                "step {k}"
+            );
+        }
+    }
+
+    #[test]
+    fn with_one_step_the_derivatives_at_a_point_are_those_of_the_coming_step() {
+        // v rises on a straight line, so the extrapolation before it is set is exact
+        let h = 2e-8;
+        let mut a = initialized(true);
+        one_step(&mut a);
+        let mut w = Vec::new();
+        for k in 0..6 {
+            let t = k as f64 * h;
+            let before = derivatives(&mut a);
+            set_real(&mut a, vr::V_cmd, 0.5 + 0.1 * k as f64).unwrap();
+            set_real(&mut a, vr::v, 2.0 + 3.0 * k as f64).unwrap();
+            let after = derivatives(&mut a);
+            if k >= 2 {
+                for (b, x) in before.iter().zip(after) {
+                    assert!(
+                        (b - x).abs() <= 1e-12 * x.abs(),
+                        "point {k}: {b:e} != {x:e}"
+                    );
+                }
+            }
+            a.do_step(t, h, &mut w).unwrap();
+        }
+        // immediate: the derivatives follow the command as it is set
+        let mut b = initialized(true);
+        let before = derivatives(&mut b);
+        set_real(&mut b, vr::V_cmd, 1.0).unwrap();
+        assert_ne!(before, derivatives(&mut b));
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! v: a master sets them at t_k, reads F, hands it to the plant and steps both from t_k.
 
 use crate::interface::{self, ActuatorModel, Inputs, Output, Parameters, ReferenceSource, vr};
-use compliant_physics::actuator::Coil;
+use compliant_physics::actuator::{Coil, CommandDelay};
 use compliant_physics::control::coil::{CoilLaw, VoltageCommand};
 use compliant_physics::control::law::{
     Command, ExternalReference, Gains, Hold, Law, LawState, Limits,
@@ -52,6 +52,12 @@ fn build(p: &Parameters) -> Result<Built, ModelError> {
         p.sampled_data_compensation,
     )?
     .with_hold(p.hold);
+    if p.command_delay == CommandDelay::OneStep && p.actuator != ActuatorModel::Coil {
+        return Err(ModelError(
+            "parameter 'command_delay' = one_step is the coil design's: it needs actuator = coil"
+                .into(),
+        ));
+    }
     let coil = match p.actuator {
         ActuatorModel::IdealForce => None,
         ActuatorModel::Coil => {
@@ -169,6 +175,10 @@ pub struct ControllerState {
     held: Option<Command>,
     /// With `actuator = coil`: the voltage command read with that F (or V_cmd).
     held_voltage: Option<VoltageCommand>,
+    /// With `command_delay = one_step`: the voltage command the actuator applies over the step
+    /// from the current point, the one held at the point before; None at the first point (whose
+    /// command drives the first two steps).
+    committed: Option<VoltageCommand>,
     /// The predictor's next integration step [s], once it has one.
     predictor_step: Option<f64>,
 }
@@ -321,6 +331,7 @@ impl Controller {
         }
         let tolerance = self.state.tolerance;
         let disturbance = self.state.disturbance;
+        let committed = self.state.committed;
         let built = self.built()?;
         // The sampled-time design integrates the model over the step with an integrator of its
         // own, fresh at every point: its result depends on (x, v) and the reference only, so
@@ -329,7 +340,16 @@ impl Controller {
         let (x_min, x_max) = built.crank.x_range();
         // The law of the controller's actuator model for a reference.
         let act = |reference: &dyn Fn(f64) -> Reference| match &built.coil {
-            Some(coil) => coil_command(coil, built, reference, &state, t, h, [x, v, i]),
+            Some(coil) => coil_command(
+                coil,
+                built,
+                reference,
+                &state,
+                t,
+                h,
+                [x, v, i],
+                committed.as_ref(),
+            ),
             None => Ok((
                 sampled::command(
                     &built.law,
@@ -433,6 +453,7 @@ impl Model for Controller {
             disturbance: 0.0,
             held: None,
             held_voltage: None,
+            committed: None,
             predictor_step: None,
         })
     }
@@ -603,6 +624,7 @@ impl Model for Controller {
             || s.pending.is_some_and(|p| !pending_finite(&p))
             || s.held.is_some_and(|c| !c.is_finite())
             || s.held_voltage.is_some_and(|c| !c.is_finite())
+            || s.committed.is_some_and(|c| !c.is_finite())
             || s.predictor_step
                 .is_some_and(|h| !(h.is_finite() && h >= 0.0))
         {
@@ -646,8 +668,11 @@ impl Model for Controller {
             Some(held) => (held, self.state.held_voltage),
             None => (outputs.command, outputs.voltage),
         };
+        // With command_delay = one_step the actuator applies over this step the voltage held at
+        // the point before (from the second step on), and this point's over the next one.
+        let applied = self.state.committed.or(voltage);
         let mut state = self.state.law;
-        match (&built.coil, &voltage) {
+        match (&built.coil, &applied) {
             (Some(coil), Some(voltage)) => coil.advance(&mut state, voltage, h),
             _ => built.law.advance(&mut state, &command, h),
         }
@@ -660,9 +685,12 @@ impl Model for Controller {
             f: command.f,
             df: command.df,
             ddf: command.ddf,
-            voltage: voltage.map(|v| v.v),
+            voltage: applied.map(|v| v.v),
             h,
         });
+        if self.state.parameters.command_delay == CommandDelay::OneStep {
+            self.state.committed = voltage;
+        }
         self.state.predicted = None;
         self.state.predicted_step = 0.0;
         self.state.law = state;
@@ -677,8 +705,11 @@ impl Model for Controller {
     }
 }
 
-/// The coil law's voltage at (x, v, i), with the command the outputs report: the force the law
-/// wants, the reference at t (the profile's, not the window the law tracks) and its errors.
+/// The coil law's voltage for (x, v, i) at t, with the command the outputs report: the force the
+/// law wants, the reference at t (the profile's, not the window the law tracks) and its errors.
+/// With a `committed` voltage (command_delay = one_step) the actuator applies that one over the
+/// coming step, and the law designs the voltage of the step after it: at t + h, from the state
+/// and error integral predicted through the committed voltage (docs/physics.md §8.8).
 #[allow(clippy::too_many_arguments)]
 fn coil_command(
     law: &CoilLaw,
@@ -688,8 +719,33 @@ fn coil_command(
     t: f64,
     h: f64,
     [x, v, i]: [f64; 3],
+    committed: Option<&VoltageCommand>,
 ) -> Result<(Command, Option<VoltageCommand>), ModelError> {
-    let voltage = law.command(&built.shuttle.suspension, reference, state, t, h, x, v, i)?;
+    let (at, integral, [xd, vd, id]) = match committed {
+        None => (t, *state, [x, v, i]),
+        Some(c) => {
+            let ahead = predict_through_coil(&built.shuttle, &law.coil, c.v, [x, v, i], h)
+                .ok_or_else(|| {
+                    ModelError(format!(
+                        "the controller's model cannot follow the step from x = {x:e} m under the committed V_cmd = {:e} V (command_delay = one_step): it leaves the stiffness model",
+                        c.v
+                    ))
+                })?;
+            let mut integral = *state;
+            law.advance(&mut integral, c, h)?;
+            (t + h, integral, ahead)
+        }
+    };
+    let voltage = law.command(
+        &built.shuttle.suspension,
+        reference,
+        &integral,
+        at,
+        h,
+        xd,
+        vd,
+        id,
+    )?;
     let r = reference(t);
     let command = Command {
         f: voltage.force,
