@@ -104,8 +104,12 @@ def coil_case(name: str) -> dict:
 
 @pytest.fixture(scope="module")
 def coil_runs(plant_fmu, controller_fmu, actuator_fmu):
-    """Each coil case as shipped (order feedthrough) with the ideal-force case it follows."""
-    return {name: (run_case(coil_case(name), warn=None), run_case(name_case(name), warn=None))
+    """Each coil case as shipped (FMI 2.0's standard order, command_delay = one_step on the
+    actuator and the controller), the same in the feedthrough order, and the ideal-force case it
+    follows."""
+    return {name: (run_case(coil_case(name), warn=None),
+                   run_case(coil_case(name), warn=None, order="feedthrough"),
+                   run_case(name_case(name), warn=None))
             for name in ("case1", "case2")}
 
 
@@ -115,10 +119,11 @@ def name_case(name: str) -> dict:
 
 @pytest.mark.parametrize("name", ["case1", "case2"])
 def test_the_coil_design_tracks_through_the_voltage_drive(coil_runs, name):
-    """Three FMUs, actuator = coil, voltage drive, L/R = 1 us, h = 20 ns: the plant's crank
-    error within 0.01 deg (measured 7.0e-4 / 7.8e-4 deg, below the ideal-force cases' 1.4e-3 /
-    3.4e-3), every peak within 1 % of the ideal-force case's (measured within 1e-5)."""
-    coil, ideal = coil_runs[name]
+    """Three FMUs, actuator = coil, voltage drive, L/R = 1 us, h = 20 ns, the standard order:
+    the plant's crank error within 0.01 deg (measured 7.6e-4 / 6.5e-4 deg, below the
+    ideal-force cases' 1.4e-3 / 3.4e-3), every peak within 1 % of the ideal-force case's
+    (measured within 1e-5)."""
+    coil, _, ideal = coil_runs[name]
     assert coil.status == "OK" and coil.steps == coil.steps_planned and coil.derivative_order == 2
     e = crank_error_deg(coil)
     print(f"{name}_coil: max crank error {e:.3e} deg (ideal force {crank_error_deg(ideal):.3e} deg)")
@@ -126,31 +131,61 @@ def test_the_coil_design_tracks_through_the_voltage_drive(coil_runs, name):
     f, g = coil.figures(), ideal.figures()
     for figure in ("peak_x", "peak_u_beam", "peak_sigma", "peak_F"):
         assert abs(f[figure] / g[figure] - 1) < 0.01, (figure, f[figure], g[figure])
-    # the loop is the coil's: the actuator applies the controller's voltage (within its supply,
-    # unclipped here), its force is K_f i, and the controller's F, the force its law wants, is
-    # the coil's force to within a few % of the peak
+    # the loop is the coil's: the actuator applies the controller's voltage one point late (the
+    # first one over the first two steps; within its supply, unclipped here), its force is K_f i,
+    # and the controller's F, the force its law wants a step ahead, is the coil's force a point
+    # later to within a few % of the peak
     a, c = coil.actuator, coil.controller
-    assert np.array_equal(a["V"], np.clip(c["V_cmd"], -10.0, 10.0)) and np.max(np.abs(a["V"])) < 10.0
+    applied = np.clip(np.concatenate([c["V_cmd"][:1], c["V_cmd"][:-1]]), -10.0, 10.0)
+    assert np.array_equal(a["V"], applied) and np.max(np.abs(a["V"])) < 10.0
     assert np.array_equal(a["F"], 0.01 * a["i"])
-    assert np.max(np.abs(a["F"] - c["F"])) < 0.05 * np.max(np.abs(c["F"]))
+    assert np.max(np.abs(a["F"][1:] - c["F"][:-1])) < 0.05 * np.max(np.abs(c["F"]))
+
+
+@pytest.mark.parametrize("name", ["case1", "case2"])
+def test_with_the_one_step_delay_both_orders_agree(coil_runs, name):
+    """With command_delay = one_step the actuator's force derivatives at a point need no input
+    of that point (the voltage is the one latched a point before; the velocity, before it is
+    set, is extrapolated from the two points before, O(h^2)), so FMI 2.0's order passes the
+    plant the force the coil applies, as the feedthrough order does: both within 0.01 deg
+    (feedthrough 7.0e-4 / 7.8e-4 deg), their crank angles within 1.3e-4 deg of each other."""
+    standard, feedthrough, _ = coil_runs[name]
+    assert feedthrough.status == "OK" and feedthrough.derivative_order == 2
+    e = crank_error_deg(feedthrough)
+    print(f"{name}_coil, feedthrough order: max crank error {e:.3e} deg")
+    assert e <= 0.01
+    apart = np.max(np.abs(standard.plant["theta"] - feedthrough.plant["theta"])) * DEG
+    assert apart < 5e-4, apart
+    assert np.max(np.abs(standard.plant["x"] - feedthrough.plant["x"])) < 1e-5 * np.max(np.abs(standard.plant["x"]))
 
 
 @pytest.mark.parametrize("name, low, high", [("case1", 0.015, 0.035), ("case2", 0.05, 0.12)])
-def test_in_the_standard_order_the_plant_continues_the_last_steps_voltage(name, low, high):
-    """In FMI 2.0's order the actuator's force derivatives are read before the new voltage is
-    set: the plant continues the force with the trend of the previous step's voltage, and the
-    crank error is larger (measured 0.023 / 0.081 deg at 20 ns), though still second order in
-    h (case1: 5.9e-3 deg at 10 ns). Hence the coil cases' feedthrough order."""
+def test_without_the_delay_the_standard_order_continues_the_last_steps_voltage(name, low, high):
+    """command_delay = immediate: in FMI 2.0's order the actuator's force derivatives are read
+    before the point's voltage and velocity are set, so the plant continues the force with the
+    trend of the previous step's, and the crank error is larger (measured 0.023 / 0.081 deg at
+    20 ns), though second order in h (case1: 5.9e-3 deg at 10 ns); the feedthrough order,
+    which sets them first, keeps 7.0e-4 / 7.8e-4 deg."""
     spec = coil_case(name)
-    spec["order"] = "standard"
+    spec["controller"]["command_delay"] = spec["actuator"]["command_delay"] = "immediate"
     r = run_case(spec, warn=None)
     assert r.status == "OK" and r.derivative_order == 2
     e = crank_error_deg(r)
-    print(f"{name}_coil, standard order: max crank error {e:.3e} deg at 20 ns")
+    print(f"{name}_coil without the delay, standard order: max crank error {e:.3e} deg at 20 ns")
     assert low < e < high
+    assert crank_error_deg(run_case(spec, warn=None, order="feedthrough")) <= 0.01
     if name == "case1":
         finer = crank_error_deg(run_case(spec, warn=None, step_size=10e-9))
         assert 3.0 < e / finer < 5.0, (e, finer)
+
+
+def test_the_delay_is_the_coil_designs():
+    """A controller told to compensate the one-step delay with the ideal-force design is refused
+    in one line naming the parameter."""
+    spec = case("case1", drive="current_amplifier", command_delay="one_step")
+    spec["controller"]["command_delay"] = "one_step"
+    with pytest.raises(CaseError, match="command_delay"):
+        run_case(spec, warn=None)
 
 
 def test_the_voltage_drive_without_the_coil_design_gets_no_voltage():
