@@ -398,7 +398,9 @@ FORGED_PLANT = [
     ("integrator step -1", AT_SIGMA_ULT, 51, f64(-1.0)),
 ]
 # In the actuator: R_coil, L_coil (1e-5), K_f (0.01), V_max, amplifier_bandwidth (1e6), i0, drive
-# (its variant index), the inputs V_cmd, F_cmd, v, the current i and the initialized flag.
+# and command_delay (their variant indices), the inputs V_cmd, F_cmd, v, the current i, the
+# initialized flag, the latched commands (None here), the inputs-set flag, the two velocities of
+# the points before (each Some, a time and a v) and the time.
 AT_L_COIL, AT_K_F, AT_BANDWIDTH = f64(1e-5), f64(0.01), f64(1e6)
 FORGED_ACTUATOR = FORGED_LAYER + [
     ("R_coil = 0", AT_L_COIL, -8, f64(0.0)),
@@ -407,9 +409,13 @@ FORGED_ACTUATOR = FORGED_LAYER + [
     ("V_max = 0", AT_K_F, 8, f64(0.0)),
     ("amplifier_bandwidth = inf", AT_BANDWIDTH, 0, f64(np.inf)),
     ("drive = 5", AT_BANDWIDTH, 16, b"\x05"),
-    ("F_cmd NaN", AT_BANDWIDTH, 25, f64(np.nan)),
-    ("current i inf", AT_BANDWIDTH, 41, f64(np.inf)),
-    ("initialized flag 2", AT_BANDWIDTH, 49, b"\x02"),
+    ("command_delay = 7", AT_BANDWIDTH, 17, b"\x07"),
+    ("F_cmd NaN", AT_BANDWIDTH, 26, f64(np.nan)),
+    ("current i inf", AT_BANDWIDTH, 42, f64(np.inf)),
+    ("initialized flag 2", AT_BANDWIDTH, 50, b"\x02"),
+    ("inputs-set flag 3", AT_BANDWIDTH, 52, b"\x03"),
+    ("a past velocity NaN", AT_BANDWIDTH, 62, f64(np.nan)),
+    ("time -1", AT_BANDWIDTH, 87, f64(-1.0)),
 ]
 
 
