@@ -2,8 +2,8 @@
 designs through the ElectromagneticActuator (three FMUs, the Python master, h = 20 ns, R_coil
 10 Ω, L_coil = R_coil L/R on the actuator and on the controller's model alike):
 
-- the coil design (controller actuator = coil, the voltage drive; cases/case*_coil.json, order
-  feedthrough), and
+- the coil design (controller actuator = coil, the voltage drive; cases/case*_coil.json: FMI
+  2.0's order, command_delay = one_step), and
 - the ideal-force design through the current amplifier (its default 1 MHz loop; cases/case*.json
   with an actuator section, FMI 2.0's order).
 

@@ -41,7 +41,7 @@ pub struct Coil {
 /// one-sample computation delay). The force's derivatives at a point are then those of a command
 /// set one point earlier: known before the master sets anything there, so a master that follows
 /// FMI 2.0's order (outputs read, then inputs set) passes the plant the force the coil will
-/// really apply (docs/physics.md §8.7).
+/// really apply (docs/physics.md §8.8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum CommandDelay {
     /// The command drives the step that starts where it is set.
