@@ -91,7 +91,8 @@ def a_different_valid_value(lib: Library, name: str):
         return "case2"
     return {"n_series": 2, "n_parallel": 4, "stiffness_model": 3, "reference": 2,
             "stiffness_model_int": 3, "reference_int": 2, "hold": 2, "hold_int": 2, "drive": 2,
-            "drive_int": 2, "actuator": 2, "actuator_int": 2}[name]
+            "drive_int": 2, "actuator": 2, "actuator_int": 2, "command_delay": 2,
+            "command_delay_int": 2}[name]
 
 
 def test_fixed_parameters_cannot_be_set_after_initialization(lib, make):
@@ -114,16 +115,17 @@ def test_fixed_parameters_cannot_be_set_after_initialization(lib, make):
 
 
 def test_an_integer_twin_is_its_enumeration_and_refuses_what_is_no_item(lib, make):
-    """stiffness_model_int (the controller's reference_int and hold_int, the actuator's
-    drive_int) read and write the Enumeration itself: setting either changes both; a value that is
+    """stiffness_model_int (the controller's reference_int, hold_int, actuator_int and
+    command_delay_int, the actuator's drive_int and command_delay_int) read and write the Enumeration itself: setting either changes both; a value that is
     no item is refused with fmi2Error, a log line naming the twin and the items, and both keep
     their value; the run then goes on as it would have, and the FMU state has no field of the
     twin's own."""
     twins = {name[:-4]: name for name in lib.names("parameter")
              if name.endswith("_int") and lib.variables[name[:-4]].type == "Enumeration"}
     assert set(twins) == {"CompliantMechanism": {"stiffness_model"},
-                          "FeedbackLinearizingController": {"stiffness_model", "reference", "hold", "actuator"},
-                          "ElectromagneticActuator": {"drive"}}[lib.identifier]
+                          "FeedbackLinearizingController": {"stiffness_model", "reference", "hold", "actuator",
+                                                            "command_delay"},
+                          "ElectromagneticActuator": {"drive", "command_delay"}}[lib.identifier]
     inst, plain = make(lib), make(lib)
     for i in (inst, plain):  # in initialization mode, where a fixed parameter may be set and read
         assert i.setup(None, 0.0, None) == fmi2OK
@@ -131,7 +133,7 @@ def test_an_integer_twin_is_its_enumeration_and_refuses_what_is_no_item(lib, mak
     before = inst.snapshot_bytes()
     for enum, twin in twins.items():
         items = {"stiffness_model": (1, 2, 3), "reference": (1, 2), "hold": (1, 2, 3), "drive": (1, 2),
-                 "actuator": (1, 2)}[enum]
+                 "actuator": (1, 2), "command_delay": (1, 2)}[enum]
         assert (inst.value(enum), inst.value(twin)) == (lib.start(enum), lib.start(enum))
         for bad in (0, max(items) + 1, -7, 2**31 - 1):
             n = inst.mark()

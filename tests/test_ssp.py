@@ -143,7 +143,8 @@ def test_each_set_is_the_whole_case_every_parameter_with_the_case_value_or_the_s
         # an Enumeration with an Integer twin is in the set as its twin only (Ecos sets no
         # Enumeration; one entry per value, so an edit cannot make two disagree)
         twinned = {v.name for v in parameters if v.type == "Enumeration" and f"{v.name}_int" in names}
-        assert twinned == ({"stiffness_model"} if role == "plant" else {"stiffness_model", "reference", "hold", "actuator"})
+        assert twinned == ({"stiffness_model"} if role == "plant"
+                           else {"stiffness_model", "reference", "hold", "actuator", "command_delay"})
         parameters = [v for v in parameters if v.name not in twinned]
         values = ssv_values(ssp, case, role)
         assert list(values) == [v.name for v in parameters]
