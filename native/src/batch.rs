@@ -1,6 +1,7 @@
-//! `cosim-native batch [--plant FMU] [--controller FMU]`: many closed loops in one process, for
-//! design studies (`python -m cosim.sweep`, see docs/studies.md). Both FMUs are unpacked once;
-//! each run instantiates them anew, as a single run of `cosim-native` does.
+//! `cosim-native batch [--plant FMU] [--controller FMU] [--actuator FMU]`: many closed loops in
+//! one process, for design studies (`python -m cosim.sweep`, see docs/studies.md). The FMUs are
+//! unpacked once (the actuator's when the first case with an actuator section comes); each run
+//! instantiates them anew, as a single run of `cosim-native` does.
 //!
 //! The protocol is JSON lines, one run per line in each direction, in the same order:
 //!
@@ -15,8 +16,9 @@
 //! ```
 //!
 //! - `case` is a case file's object (`cases/case2.json`), `set` assignments as `--set` takes
-//!   them (`plant.`, `controller.` or `both.` then a variable name; `both.` sets the value on
-//!   both FMUs). `id` is any JSON value and comes back unchanged.
+//!   them (`plant.`, `controller.`, `both.` or `actuator.` then a variable name; `both.` sets the
+//!   value on both FMUs, `actuator.` adds the actuator to a case without one). A case with an
+//!   actuator section runs three FMUs. `id` is any JSON value and comes back unchanged.
 //! - `figures` are the master contract's (`cosim/contract.json`): every figure by its name
 //!   [SI] and every `expect` alias (`max_e_theta_deg`, `max_sigma`), computed by the code that
 //!   prints the summary ([`crate::record::Record::figures`]); `max_F` is the `peak_F` figure
@@ -39,13 +41,14 @@ use crate::record::{Record, figures_of};
 use crate::slave::Fmu;
 use crate::{logging, master};
 use serde_json::{Map, Value, json};
+use std::cell::OnceCell;
 use std::io::{BufRead, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::OnceLock;
 
 const USAGE: &str = "\
-usage: cosim-native batch [--plant FMU] [--controller FMU]
+usage: cosim-native batch [--plant FMU] [--controller FMU] [--actuator FMU]
 
 Runs one closed loop per line of standard input and writes one result line per run to
 standard output, in the same order (JSON lines; see docs/studies.md):
@@ -55,6 +58,8 @@ standard output, in the same order (JSON lines; see docs/studies.md):
 options:
   --plant FMU            plant FMU (default: dist/CompliantMechanism.fmu of this workspace)
   --controller FMU       controller FMU (default: dist/FeedbackLinearizingController.fmu)
+  --actuator FMU         actuator FMU, for cases with an \"actuator\" section (default:
+                         dist/ElectromagneticActuator.fmu)
   -h, --help             this text
 
 exit status: 0 every line answered (whatever the runs' statuses), 2 bad usage or FMUs";
@@ -255,8 +260,37 @@ fn refused(id: &Value, fmu: &str, log: &[String], message: String) -> Value {
     })
 }
 
+/// The FMUs a batch runs: the plant and the controller, loaded at the start, and the actuator,
+/// loaded for the first case that has an actuator section (a study without one never needs the
+/// file).
+pub struct Fmus {
+    pub plant: Fmu,
+    pub controller: Fmu,
+    pub actuator_path: PathBuf,
+    actuator: OnceCell<Result<Fmu, String>>,
+}
+
+impl Fmus {
+    pub fn load(plant: &Path, controller: &Path, actuator: &Path) -> Result<Self, String> {
+        Ok(Fmus {
+            plant: Fmu::load(plant)?,
+            controller: Fmu::load(controller)?,
+            actuator_path: actuator.to_path_buf(),
+            actuator: OnceCell::new(),
+        })
+    }
+
+    /// The actuator FMU, loaded on first use.
+    pub fn actuator(&self) -> Result<&Fmu, String> {
+        self.actuator
+            .get_or_init(|| Fmu::load(&self.actuator_path))
+            .as_ref()
+            .map_err(String::clone)
+    }
+}
+
 /// Answers one input line.
-pub fn run_line(line: &str, plant: &Fmu, controller: &Fmu) -> Value {
+pub fn run_line(line: &str, fmus: &Fmus) -> Value {
     let spec: Value = match serde_json::from_str(line) {
         Ok(v) => v,
         Err(e) => return invalid(&Value::Null, format!("not a JSON line: {e}")),
@@ -295,17 +329,28 @@ pub fn run_line(line: &str, plant: &Fmu, controller: &Fmu) -> Value {
         Ok(c) => c,
         Err(e) => return invalid(&id, e),
     };
-    match master::run_loaded(&case, plant, controller) {
+    let actuator = match case.actuator {
+        Some(_) => match fmus.actuator() {
+            Ok(a) => Some(a),
+            Err(e) => return invalid(&id, e),
+        },
+        None => None,
+    };
+    match master::run_loaded_with(&case, &fmus.plant, &fmus.controller, actuator) {
         Ok(record) => result(&id, &record),
         Err(RunError::Refused { fmu, log, message }) => refused(&id, &fmu, &log, message),
         Err(RunError::Invalid(message)) => invalid(&id, message),
     }
 }
 
-fn parse(mut p: lexopt::Parser) -> Result<Option<(PathBuf, PathBuf)>, String> {
+/// The plant, controller and actuator FMUs' paths, or `None` for --help.
+type Paths = (PathBuf, PathBuf, PathBuf);
+
+fn parse(mut p: lexopt::Parser) -> Result<Option<Paths>, String> {
     use lexopt::Arg::{Long, Short, Value as Positional};
     let mut plant = crate::default_plant_fmu();
     let mut controller = crate::default_controller_fmu();
+    let mut actuator = crate::default_actuator_fmu();
     let path = |p: &mut lexopt::Parser, flag: &str| -> Result<PathBuf, String> {
         p.value()
             .map(PathBuf::from)
@@ -316,6 +361,7 @@ fn parse(mut p: lexopt::Parser) -> Result<Option<(PathBuf, PathBuf)>, String> {
             Short('h') | Long("help") => return Ok(None),
             Long("plant") => plant = path(&mut p, "--plant")?,
             Long("controller") => controller = path(&mut p, "--controller")?,
+            Long("actuator") => actuator = path(&mut p, "--actuator")?,
             Short(c) => return Err(format!("unknown option -{c}")),
             Long(f) => return Err(format!("unknown option --{f}")),
             Positional(v) => {
@@ -326,12 +372,12 @@ fn parse(mut p: lexopt::Parser) -> Result<Option<(PathBuf, PathBuf)>, String> {
             }
         }
     }
-    Ok(Some((plant, controller)))
+    Ok(Some((plant, controller, actuator)))
 }
 
 /// `cosim-native batch ...` (the arguments after `batch`).
 pub fn command(args: lexopt::Parser) -> ExitCode {
-    let (plant, controller) = match parse(args) {
+    let (plant, controller, actuator) = match parse(args) {
         Ok(Some(paths)) => paths,
         Ok(None) => {
             println!("{USAGE}");
@@ -343,8 +389,7 @@ pub fn command(args: lexopt::Parser) -> ExitCode {
         }
     };
     logging::install(false);
-    let fmus = Fmu::load(&plant).and_then(|p| Ok((p, Fmu::load(&controller)?)));
-    let (plant, controller) = match fmus {
+    let fmus = match Fmus::load(&plant, &controller, &actuator) {
         Ok(f) => f,
         Err(e) => {
             eprintln!("cosim-native batch: {e}");
@@ -364,7 +409,7 @@ pub fn command(args: lexopt::Parser) -> ExitCode {
         if line.trim().is_empty() {
             continue;
         }
-        let answer = run_line(&line, &plant, &controller);
+        let answer = run_line(&line, &fmus);
         if writeln!(out, "{answer}").and_then(|_| out.flush()).is_err() {
             // The reader went away: nothing more to answer.
             return ExitCode::from(2);
@@ -427,6 +472,11 @@ mod tests {
         let err = |args: &[&str]| parse(lexopt::Parser::from_args(args)).err().unwrap();
         assert_eq!(err(&["--bogus"]), "unknown option --bogus");
         assert_eq!(err(&["--plant"]), "--plant needs a path");
+        assert_eq!(err(&["--actuator"]), "--actuator needs a path");
+        let (_, _, actuator) = parse(lexopt::Parser::from_args(["--actuator", "a.fmu"]))
+            .unwrap()
+            .unwrap();
+        assert_eq!(actuator, PathBuf::from("a.fmu"));
         assert!(err(&["runs.jsonl"]).starts_with("unexpected argument 'runs.jsonl'"));
     }
 }

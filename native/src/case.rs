@@ -1,7 +1,10 @@
-//! A case: the plant's and the controller's parameters (variable name → JSON value), the
-//! communication step, start and stop time and an optional tolerance — the JSON file every
-//! master of this product reads (`cases/case1.json`) — and overrides given on the command line.
+//! A case: the plant's and the controller's parameters (variable name → JSON value), and the
+//! actuator's when the case runs one (its `actuator` section: three FMUs), the communication
+//! step, start and stop time and an optional tolerance — the JSON file every master of this
+//! product reads (`cases/case1.json`, `cases/case1_coil.json`) — and overrides given on the
+//! command line.
 
+use crate::contract::Role;
 use serde_json::{Map, Value};
 use std::path::Path;
 
@@ -12,6 +15,8 @@ pub enum Target {
     Controller,
     /// Both FMUs (the mechanism parameters they share).
     Both,
+    /// The actuator (an assignment adds it to a case without one).
+    Actuator,
 }
 
 /// One `FMU.NAME=VALUE` assignment.
@@ -23,12 +28,13 @@ pub struct Assignment {
 }
 
 impl Assignment {
-    /// Parses `plant.c=2e-7`, `controller.profile=rise 10us to 60deg`, `both.h=1e-6`. The value
-    /// is JSON when it parses as JSON (numbers, true/false, quoted text), else the text itself.
+    /// Parses `plant.c=2e-7`, `controller.profile=rise 10us to 60deg`, `both.h=1e-6`,
+    /// `actuator.drive=voltage`. The value is JSON when it parses as JSON (numbers, true/false,
+    /// quoted text), else the text itself.
     pub fn parse(text: &str) -> Result<Self, String> {
         let bad = || {
             format!(
-                "expected plant.NAME=VALUE, controller.NAME=VALUE or both.NAME=VALUE, got '{text}'"
+                "expected plant.NAME=VALUE, controller.NAME=VALUE, both.NAME=VALUE or actuator.NAME=VALUE, got '{text}'"
             )
         };
         let (target, value) = text.split_once('=').ok_or_else(bad)?;
@@ -37,6 +43,7 @@ impl Assignment {
             "plant" => Target::Plant,
             "controller" => Target::Controller,
             "both" => Target::Both,
+            "actuator" => Target::Actuator,
             _ => return Err(bad()),
         };
         if name.is_empty() {
@@ -61,6 +68,9 @@ pub struct Case {
     pub plant: Map<String, Value>,
     /// Controller parameters, in the file's order.
     pub controller: Map<String, Value>,
+    /// The actuator's parameters when the case has an actuator section (the contract's
+    /// `actuator`: three FMUs, the actuator between the controller and the plant).
+    pub actuator: Option<Map<String, Value>>,
     /// Communication step [s]; `None`: the controller's DefaultExperiment.
     pub step_size: Option<f64>,
     /// Start time [s] (default: the contract's, 0).
@@ -83,6 +93,7 @@ impl Default for Case {
             name: "case".to_string(),
             plant: Map::new(),
             controller: Map::new(),
+            actuator: None,
             step_size: None,
             start_time: crate::contract::contract().default_start_time,
             stop_time: None,
@@ -183,14 +194,6 @@ impl Case {
                 keys.join(", ")
             ));
         }
-        if obj.contains_key("actuator") {
-            // The contract's three-FMU loop (its "actuator" rule): the Python master runs it.
-            return Err(
-                "case: 'actuator': cosim-native runs the plant and the controller only; \
-                 run a case with an actuator with python -m cosim.master"
-                    .into(),
-            );
-        }
         Ok(Case {
             name: obj
                 .get("name")
@@ -199,6 +202,13 @@ impl Case {
                 .to_string(),
             plant: parameters(&obj, "plant")?,
             controller: parameters(&obj, "controller")?,
+            actuator: match obj.get(&crate::contract::contract().actuator_case_key) {
+                None => None,
+                Some(_) => Some(parameters(
+                    &obj,
+                    &crate::contract::contract().actuator_case_key,
+                )?),
+            },
             step_size: number(&obj, "step_size")?,
             start_time: number(&obj, "start_time")?
                 .unwrap_or(crate::contract::contract().default_start_time),
@@ -237,21 +247,32 @@ impl Case {
         }
     }
 
-    /// Applies one override (a name already set keeps its place, a new one goes last).
+    /// Applies one override (a name already set keeps its place, a new one goes last); an
+    /// actuator's adds the actuator section to a case without one.
     pub fn apply(&mut self, a: &Assignment) {
-        if a.target != Target::Controller {
-            self.plant.insert(a.name.clone(), a.value.clone());
-        }
-        if a.target != Target::Plant {
-            self.controller.insert(a.name.clone(), a.value.clone());
+        let maps = match a.target {
+            Target::Plant => vec![&mut self.plant],
+            Target::Controller => vec![&mut self.controller],
+            Target::Both => vec![&mut self.plant, &mut self.controller],
+            Target::Actuator => vec![self.actuator.get_or_insert_with(Map::new)],
+        };
+        for map in maps {
+            map.insert(a.name.clone(), a.value.clone());
         }
     }
 
-    /// The parameters the case sets on the FMU of `role`.
-    pub fn parameters(&self, role: crate::contract::Role) -> &Map<String, Value> {
+    /// The FMUs the case runs: plant and controller, and the actuator with an actuator section.
+    pub fn roles(&self) -> &'static [Role] {
+        Role::of(self.actuator.is_some())
+    }
+
+    /// The parameters the case sets on the FMU of `role` (none on an actuator it does not run).
+    pub fn parameters(&self, role: Role) -> &Map<String, Value> {
+        static NONE: std::sync::LazyLock<Map<String, Value>> = std::sync::LazyLock::new(Map::new);
         match role {
-            crate::contract::Role::Plant => &self.plant,
-            crate::contract::Role::Controller => &self.controller,
+            Role::Plant => &self.plant,
+            Role::Controller => &self.controller,
+            Role::Actuator => self.actuator.as_ref().unwrap_or(&NONE),
         }
     }
 }
@@ -261,14 +282,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_case_with_an_actuator_is_refused_in_one_line() {
-        let e =
-            Case::from_json(r#"{"plant": {}, "controller": {}, "actuator": {}}"#, "c").unwrap_err();
-        assert!(
-            e.starts_with("case: 'actuator': ")
-                && e.contains("python -m cosim.master")
-                && !e.contains('\n'),
-            "{e}"
+    fn an_actuator_section_makes_a_three_fmu_case() {
+        let c = Case::from_json(r#"{"plant": {}, "actuator": {"drive": "voltage"}}"#, "c").unwrap();
+        assert_eq!(c.roles(), Role::ALL);
+        assert_eq!(c.parameters(Role::Actuator)["drive"], "voltage");
+        // an empty section runs the actuator with its defaults
+        let c = Case::from_json(r#"{"actuator": {}}"#, "c").unwrap();
+        assert_eq!(c.roles(), Role::ALL);
+        let mut two = Case::from_json(r#"{"plant": {}}"#, "c").unwrap();
+        assert_eq!(two.roles(), Role::PAIR);
+        assert!(two.parameters(Role::Actuator).is_empty());
+        // an actuator's assignment adds it
+        two.apply(&Assignment::parse("actuator.R_coil=20").unwrap());
+        assert_eq!(two.roles(), Role::ALL);
+        assert_eq!(two.parameters(Role::Actuator)["R_coil"], 20);
+        let e = Case::from_json(r#"{"actuator": [1]}"#, "c").unwrap_err();
+        assert_eq!(
+            e,
+            "case: 'actuator' must be an object of name: value, got [1]"
         );
     }
 
@@ -283,6 +314,11 @@ mod tests {
         assert_eq!((b.target, b.value), (Target::Both, Value::Bool(false)));
         assert!(Assignment::parse("plant=3").is_err());
         assert!(Assignment::parse("other.x=3").is_err());
+        let a = Assignment::parse("actuator.drive=voltage").unwrap();
+        assert_eq!(
+            (a.target, a.value),
+            (Target::Actuator, Value::from("voltage"))
+        );
         assert!(Assignment::parse("plant.=3").is_err());
     }
 

@@ -38,7 +38,7 @@ pub const MASTER: &str = "cosim-native check";
 
 const USAGE: &str = "\
 usage: cosim-native check CASE.json... [--junit FILE] [--markdown FILE] [--update-reference]
-                          [--plant FMU] [--controller FMU]
+                          [--plant FMU] [--controller FMU] [--actuator FMU]
 
 Runs each case and checks the run against the expect block of its case file (status, summary
 figures, reference signals); see docs/ci.md.
@@ -50,6 +50,8 @@ options:
                          the expected one)
   --plant FMU            plant FMU (default: dist/CompliantMechanism.fmu of this workspace)
   --controller FMU       controller FMU (default: dist/FeedbackLinearizingController.fmu)
+  --actuator FMU         actuator FMU, for cases with an \"actuator\" section (default:
+                         dist/ElectromagneticActuator.fmu)
   -h, --help             this text
 
 exit status: 0 every expectation holds, 1 one does not, 2 bad usage or input";
@@ -644,8 +646,7 @@ pub fn reference_rows(n: usize, every: usize) -> Vec<usize> {
 }
 
 fn unit_of(r: &Record, signal: &str) -> String {
-    contract()
-        .column_names()
+    r.column_names()
         .iter()
         .position(|n| n == signal)
         .and_then(|i| r.units.get(i))
@@ -1141,6 +1142,7 @@ pub struct Options {
     pub update_reference: bool,
     pub plant: PathBuf,
     pub controller: PathBuf,
+    pub actuator: PathBuf,
 }
 
 fn path_value(p: &mut lexopt::Parser, flag: &str) -> Result<PathBuf, String> {
@@ -1159,6 +1161,7 @@ pub fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
         update_reference: false,
         plant: crate::default_plant_fmu(),
         controller: crate::default_controller_fmu(),
+        actuator: crate::default_actuator_fmu(),
     };
     while let Some(arg) = p.next().map_err(|e| format!("{e} (see --help)"))? {
         match arg {
@@ -1168,6 +1171,7 @@ pub fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
             Long("update-reference") => o.update_reference = true,
             Long("plant") => o.plant = path_value(&mut p, "--plant")?,
             Long("controller") => o.controller = path_value(&mut p, "--controller")?,
+            Long("actuator") => o.actuator = path_value(&mut p, "--actuator")?,
             Short(c) => return Err(format!("unknown option -{c} (see --help)")),
             Long(f) => return Err(format!("unknown option --{f} (see --help)")),
             Positional(v) => o.cases.push(v.into()),
@@ -1200,7 +1204,13 @@ pub fn run(o: &Options) -> Result<bool, String> {
         .iter()
         .map(|p| read_case(p))
         .collect::<Result<Vec<_>, _>>()?;
-    for (flag, path) in [("plant", &o.plant), ("controller", &o.controller)] {
+    // The actuator FMU only when a case runs it.
+    let three = cases.iter().any(|c| c.case.actuator.is_some());
+    let actuator = three.then_some(("actuator", &o.actuator));
+    for (flag, path) in [("plant", &o.plant), ("controller", &o.controller)]
+        .into_iter()
+        .chain(actuator)
+    {
         if !path.is_file() {
             return Err(format!(
                 "--{flag}: no FMU at {} (build it with ./build_fmu.sh)",
@@ -1232,10 +1242,11 @@ pub fn run(o: &Options) -> Result<bool, String> {
     }
     let plant = Fmu::load(&o.plant)?;
     let controller = Fmu::load(&o.controller)?;
+    let actuator = actuator.map(|(_, path)| Fmu::load(path)).transpose()?;
 
     let mut reports = Vec::new();
     for (case, mut refs) in cases.iter().zip(references) {
-        let record = master::run_loaded(&case.case, &plant, &controller)
+        let record = master::run_loaded_with(&case.case, &plant, &controller, actuator.as_ref())
             .map_err(|e| format!("{}: {e}", case.path.display()))?;
         let allowed = match &case.expectations[0] {
             Expectation::Status { allowed, .. } => allowed.clone(),
@@ -1607,7 +1618,7 @@ mod tests {
         let c = contract();
         let mut units = vec!["s".to_string()];
         units.extend(c.column_names()[1..].iter().map(|_| "m".to_string()));
-        let mut r = Record::new("t".into(), 0.0, 1e-6, c.width(), units);
+        let mut r = Record::new("t".into(), 0.0, 1e-6, &crate::contract::Role::PAIR, units);
         r.plan(x.len() - 1);
         let i = c
             .column(&crate::contract::Signal::parse("plant.x").unwrap())
@@ -1703,10 +1714,13 @@ mod tests {
             "--markdown",
             "m.md",
             "--update-reference",
+            "--actuator",
+            "a.fmu",
         ])
         .unwrap()
         .unwrap();
         assert_eq!(o.cases, [PathBuf::from("a.json"), PathBuf::from("b.json")]);
+        assert_eq!(o.actuator, PathBuf::from("a.fmu"));
         assert_eq!(o.junit, Some(PathBuf::from("r/j.xml")));
         assert!(o.update_reference);
         assert!(opts(&["--help"]).unwrap().is_none());

@@ -1,5 +1,6 @@
 //! The master contract, `cosim/contract.json`, the file the Python master reads too: the
-//! outputs a master records, the wiring between the two FMUs, the experiment's names and
+//! outputs a master records, the wiring between the plant and the controller (and the one with
+//! the actuator between them, for a case with an actuator section), the experiment's names and
 //! thresholds and the summary figures. It is embedded at compile time (so the binary does not
 //! depend on where it runs) and read once, on first use.
 
@@ -14,21 +15,34 @@ pub const TEXT: &str = include_str!("../../cosim/contract.json");
 pub enum Role {
     Plant,
     Controller,
+    /// The actuator between the controller and the plant, in a case with an actuator section.
+    Actuator,
 }
 
 impl Role {
-    pub const ALL: [Role; 2] = [Role::Plant, Role::Controller];
+    /// The FMUs every case runs.
+    pub const PAIR: [Role; 2] = [Role::Plant, Role::Controller];
+    /// The FMUs of a case with an actuator section, in the order they are set up, initialized,
+    /// stepped and terminated.
+    pub const ALL: [Role; 3] = [Role::Plant, Role::Controller, Role::Actuator];
 
-    /// `plant` or `controller`: the prefix of the role's signals and its instance name.
+    /// The FMUs a case runs: [`Role::ALL`] with an actuator, else [`Role::PAIR`].
+    pub fn of(actuator: bool) -> &'static [Role] {
+        if actuator { &Role::ALL } else { &Role::PAIR }
+    }
+
+    /// `plant`, `controller` or `actuator`: the prefix of the role's signals and its instance
+    /// name.
     pub fn name(self) -> &'static str {
         match self {
             Role::Plant => "plant",
             Role::Controller => "controller",
+            Role::Actuator => "actuator",
         }
     }
 }
 
-/// `ROLE.NAME`: a variable of one of the two FMUs.
+/// `ROLE.NAME`: a variable of one of the FMUs.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Signal {
     pub role: Role,
@@ -38,10 +52,10 @@ pub struct Signal {
 impl Signal {
     pub fn parse(text: &str) -> Result<Self, String> {
         let role = match text.split_once('.') {
-            Some(("plant", n)) if !n.is_empty() => Role::Plant,
-            Some(("controller", n)) if !n.is_empty() => Role::Controller,
-            _ => return Err(format!("'{text}' is not plant.NAME or controller.NAME")),
-        };
+            Some((role, n)) if !n.is_empty() => Role::ALL.into_iter().find(|r| r.name() == role),
+            _ => None,
+        }
+        .ok_or_else(|| format!("'{text}' is not plant.NAME, controller.NAME or actuator.NAME"))?;
         let name = text.split_once('.').map_or("", |(_, n)| n).to_string();
         Ok(Signal { role, name })
     }
@@ -53,7 +67,7 @@ impl std::fmt::Display for Signal {
     }
 }
 
-/// One connection: an output of one FMU set as an input of the other at every exchange.
+/// One connection: an output of one FMU set as an input of another at every exchange.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Link {
     pub from: Signal,
@@ -103,7 +117,14 @@ pub struct Contract {
     pub default_order: String,
     pub plant_outputs: Vec<String>,
     pub controller_outputs: Vec<String>,
+    pub actuator_outputs: Vec<String>,
+    /// The two-FMU wiring.
     pub wiring: Vec<Link>,
+    /// The contract's `actuator`: the case key that adds the actuator, its modelIdentifier and
+    /// the three-FMU wiring that replaces [`Contract::wiring`] then.
+    pub actuator_case_key: String,
+    pub actuator_fmu: String,
+    pub actuator_wiring: Vec<Link>,
     pub time_column: String,
     pub time_unit: String,
     /// Turned on with fmi2SetDebugLogging where the FMU declares them.
@@ -277,18 +298,23 @@ impl Contract {
             let root: Value = serde_json::from_str(json).map_err(|e| e.to_string())?;
             let root = root.as_object().ok_or("not a JSON object")?;
             let outputs = object(root, "outputs")?;
-            let wiring = field(root, "wiring")?
-                .as_array()
-                .ok_or("'wiring' is not a list")?
-                .iter()
-                .map(|l| {
-                    let l = l.as_object().ok_or("a link is not an object")?;
-                    Ok(Link {
-                        from: signal(l, "from")?,
-                        to: signal(l, "to")?,
+            let links = |obj: &Map<String, Value>| {
+                field(obj, "wiring")?
+                    .as_array()
+                    .ok_or("'wiring' is not a list")?
+                    .iter()
+                    .map(|l| {
+                        let l = l.as_object().ok_or("a link is not an object")?;
+                        Ok(Link {
+                            from: signal(l, "from")?,
+                            to: signal(l, "to")?,
+                        })
                     })
-                })
-                .collect::<Result<Vec<_>, String>>()?;
+                    .collect::<Result<Vec<_>, String>>()
+            };
+            let wiring = links(root)?;
+            let actuator = object(root, "actuator")?;
+            let actuator_wiring = links(actuator).map_err(|e| format!("actuator: {e}"))?;
             let time = object(root, "time")?;
             let experiment = object(root, "experiment")?;
             let dead = object(root, "dead_centres")?;
@@ -304,7 +330,11 @@ impl Contract {
                 default_order: text(orders, "default")?,
                 plant_outputs: texts(outputs, "plant")?,
                 controller_outputs: texts(outputs, "controller")?,
+                actuator_outputs: texts(outputs, "actuator")?,
                 wiring,
+                actuator_case_key: text(actuator, "case_key")?,
+                actuator_fmu: text(actuator, "fmu")?,
+                actuator_wiring,
                 time_column: text(time, "column")?,
                 time_unit: text(time, "unit")?,
                 log_categories: texts(root, "log_categories")?,
@@ -340,13 +370,23 @@ impl Contract {
                 self.default_order, self.orders
             ));
         }
-        for l in &self.wiring {
+        for l in self.wiring.iter().chain(&self.actuator_wiring) {
             if l.from.role == l.to.role {
                 return Err(format!("{} -> {} wires an FMU to itself", l.from, l.to));
             }
             if self.column(&l.from).is_none() {
                 return Err(format!("{} is wired but not recorded", l.from));
             }
+        }
+        if let Some(l) = self
+            .wiring
+            .iter()
+            .find(|l| l.from.role == Role::Actuator || l.to.role == Role::Actuator)
+        {
+            return Err(format!(
+                "{} -> {}: the two-FMU wiring has no actuator",
+                l.from, l.to
+            ));
         }
         for s in self
             .figures
@@ -358,6 +398,28 @@ impl Contract {
                 return Err(format!("{s} is not recorded"));
             }
         }
+        // Every case has these, with or without an actuator.
+        let figure_limits = self.figures.iter().filter_map(|f| f.limit.as_ref());
+        for s in self
+            .figures
+            .iter()
+            .flat_map(|f| std::iter::once(&f.signal).chain(f.minus.as_ref()))
+            .chain(figure_limits.map(|(_, v)| v))
+            .chain([
+                &self.dead_centre_signal,
+                &self.step_size_parameter,
+                &self.stop_time_variable,
+                &self.hold,
+                &self.guidance.law,
+            ])
+            .chain(&self.guidance.gains)
+        {
+            if s.role == Role::Actuator {
+                return Err(format!(
+                    "{s}: every case has it, but not every case an actuator"
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -366,28 +428,42 @@ impl Contract {
         match role {
             Role::Plant => &self.plant_outputs,
             Role::Controller => &self.controller_outputs,
+            Role::Actuator => &self.actuator_outputs,
         }
     }
 
-    /// Recorded signals per sample: the plant's outputs, then the controller's (time is not
-    /// stored: t_k = t0 + k h).
+    /// Recorded signals per sample of a two-FMU case: the plant's outputs, then the
+    /// controller's (time is not stored: t_k = t0 + k h).
     pub fn width(&self) -> usize {
-        self.plant_outputs.len() + self.controller_outputs.len()
+        self.width_of(&Role::PAIR)
     }
 
-    /// Index of a recorded signal in a sample.
+    /// Recorded signals per sample of a case that runs `roles`.
+    pub fn width_of(&self, roles: &[Role]) -> usize {
+        roles.iter().map(|&r| self.outputs(r).len()).sum()
+    }
+
+    /// Index of a recorded signal in a sample: the plant's outputs, then the controller's, then
+    /// (in a three-FMU case) the actuator's.
     pub fn column(&self, s: &Signal) -> Option<usize> {
         let i = self.outputs(s.role).iter().position(|n| *n == s.name)?;
         Some(match s.role {
             Role::Plant => i,
             Role::Controller => self.plant_outputs.len() + i,
+            Role::Actuator => self.width() + i,
         })
     }
 
-    /// CSV columns: the time, then `plant.<output>`, then `controller.<output>`.
+    /// CSV columns of a two-FMU case: the time, then `plant.<output>`, then
+    /// `controller.<output>`.
     pub fn column_names(&self) -> Vec<String> {
+        self.column_names_of(&Role::PAIR)
+    }
+
+    /// CSV columns of a case that runs `roles`: the time, then `ROLE.<output>` role by role.
+    pub fn column_names_of(&self, roles: &[Role]) -> Vec<String> {
         let mut names = vec![self.time_column.clone()];
-        for role in Role::ALL {
+        for &role in roles {
             names.extend(
                 self.outputs(role)
                     .iter()
@@ -397,9 +473,25 @@ impl Contract {
         names
     }
 
-    /// The links from `from` to `to`: (index among `from`'s outputs, input of `to`).
+    /// The wiring of a case with (`actuator`) or without an actuator section.
+    pub fn wiring_of(&self, actuator: bool) -> &[Link] {
+        if actuator {
+            &self.actuator_wiring
+        } else {
+            &self.wiring
+        }
+    }
+
+    /// The links from `from` to `to` of the two-FMU wiring: (index among `from`'s outputs,
+    /// input of `to`).
     pub fn links(&self, from: Role, to: Role) -> Vec<(usize, &str)> {
-        self.wiring
+        self.links_of(false, from, to)
+    }
+
+    /// The links from `from` to `to` of the wiring of a case with (`actuator`) or without an
+    /// actuator section.
+    pub fn links_of(&self, actuator: bool, from: Role, to: Role) -> Vec<(usize, &str)> {
+        self.wiring_of(actuator)
             .iter()
             .filter(|l| l.from.role == from && l.to.role == to)
             .filter_map(|l| {
@@ -744,6 +836,34 @@ mod tests {
         assert_eq!(c.links(Role::Controller, Role::Plant), [(0, "F")]);
         assert_eq!(c.column_names()[0], "time");
         assert_eq!(c.column_names().len(), 1 + c.width());
+        assert_eq!(c.actuator_case_key, "actuator");
+        assert_eq!(c.actuator_fmu, "ElectromagneticActuator");
+        let three = Role::of(true);
+        assert_eq!(
+            c.links_of(true, Role::Plant, Role::Controller),
+            [(0, "x"), (1, "v")]
+        );
+        assert_eq!(
+            c.links_of(true, Role::Actuator, Role::Controller),
+            [(1, "i")]
+        );
+        assert_eq!(
+            c.links_of(true, Role::Controller, Role::Actuator),
+            [(0, "F_cmd"), (10, "V_cmd")]
+        );
+        assert_eq!(c.links_of(true, Role::Plant, Role::Actuator), [(1, "v")]);
+        assert_eq!(c.links_of(true, Role::Actuator, Role::Plant), [(0, "F")]);
+        assert!(c.links_of(true, Role::Controller, Role::Plant).is_empty());
+        // the actuator's outputs come after the two-FMU columns, which keep their places
+        let names = c.column_names_of(three);
+        assert_eq!(names[..1 + c.width()], c.column_names()[..]);
+        assert_eq!(
+            names[1 + c.width()..],
+            ["actuator.F", "actuator.i", "actuator.V", "actuator.P"]
+        );
+        let i = Signal::parse("actuator.i").unwrap();
+        assert_eq!(c.column(&i), Some(c.width() + 1));
+        assert_eq!(c.width_of(three), names.len() - 1);
         assert_eq!(c.step_size_parameter.to_string(), "controller.T_s");
         assert_eq!(
             c.stop_time_variable.to_string(),
@@ -776,6 +896,9 @@ mod tests {
         let e = Contract::parse(&bad).unwrap_err();
         assert!(e.contains("plant.w is wired but not recorded"), "{e}");
         assert!(Signal::parse("shuttle.x").is_err());
+        let bad = TEXT.replace(r#""from": "actuator.i""#, r#""from": "actuator.j""#);
+        let e = Contract::parse(&bad).unwrap_err();
+        assert!(e.contains("actuator.j is wired but not recorded"), "{e}");
         assert!(Signal::parse("plant.").is_err());
     }
 

@@ -1,6 +1,7 @@
-//! A native co-simulation master for this product's two FMI 2.0 Co-Simulation FMUs (the plant
-//! `CompliantMechanism` and the `FeedbackLinearizingController`), built on the `fmi` crate's
-//! import side. It runs the same exchange as the Python reference master (`cosim/master.py`) and
+//! A native co-simulation master for this product's FMI 2.0 Co-Simulation FMUs (the plant
+//! `CompliantMechanism` and the `FeedbackLinearizingController`, and the
+//! `ElectromagneticActuator` between them in a case with an actuator section), built on the
+//! `fmi` crate's import side. It runs the same exchange as the Python reference master (`cosim/master.py`) and
 //! gives the same numbers, at the cost of the FMUs' own arithmetic.
 //!
 //! - [`contract`]: the master contract (`cosim/contract.json`): names, wiring, rules, figures.
@@ -8,7 +9,7 @@
 //! - [`model_description`]: the one reader of a `modelDescription.xml`, into the variable table.
 //! - [`variables`]: an FMU's variables by name (type, value reference, unit, enumeration items).
 //! - [`slave`]: one FMU, unpacked ([`slave::Fmu`]) and instantiated ([`slave::Slave`]).
-//! - [`master`]: the closed loop.
+//! - [`master`]: the closed loop of two FMUs, or three.
 //! - [`record`]: the sampled signals, their CSV and summary.
 //! - [`logging`]: the FMUs' log lines.
 //! - [`check`]: `cosim-native check`: runs cases against the expect blocks of their files
@@ -43,4 +44,12 @@ pub fn default_controller_fmu() -> std::path::PathBuf {
     workspace_root()
         .join("dist")
         .join("FeedbackLinearizingController.fmu")
+}
+
+/// `dist/ElectromagneticActuator.fmu` of the workspace (the contract's actuator FMU), which a case
+/// with an actuator section runs.
+pub fn default_actuator_fmu() -> std::path::PathBuf {
+    workspace_root()
+        .join("dist")
+        .join(format!("{}.fmu", contract::contract().actuator_fmu))
 }

@@ -1,6 +1,7 @@
 //! `cosim-native`: runs the closed loop of a plant and a controller FMU with this product's
-//! interface, from a case file or from defaults plus overrides, writes the CSV and prints a
-//! summary with the figures of the Python reference master (`python -m cosim.master`).
+//! interface (and the actuator FMU between them in a case with an actuator section), from a
+//! case file or from defaults plus overrides, writes the CSV and prints a summary with the
+//! figures of the Python reference master (`python -m cosim.master`).
 
 use cosim_native::case::{Assignment, Case};
 use cosim_native::{logging, master};
@@ -14,16 +15,20 @@ usage: cosim-native [CASE.json] [options]
                                        (cosim-native check --help)
 
 Runs the closed loop of the plant FMU (CompliantMechanism) and the controller FMU
-(FeedbackLinearizingController) with the exchange of cosim/master.py and prints its summary.
-Without a case file the FMUs' defaults are used, changed by --set / --profile.
+(FeedbackLinearizingController), with the actuator FMU (ElectromagneticActuator) between them
+in a case with an \"actuator\" section, with the exchange of cosim/master.py and prints its
+summary. Without a case file the FMUs' defaults are used, changed by --set / --profile.
 
 options:
   --csv PATH             write every signal (SI units) to PATH, the Python master's columns
   --plant FMU            plant FMU (default: dist/CompliantMechanism.fmu of this workspace)
   --controller FMU       controller FMU (default: dist/FeedbackLinearizingController.fmu)
+  --actuator FMU         actuator FMU, run between controller and plant in a case with an
+                         \"actuator\" section (default: dist/ElectromagneticActuator.fmu)
   --set FMU.NAME=VALUE   set a variable by name before initialization; FMU is plant,
-                         controller or both; VALUE is JSON (2e-7, true, \"text\") or plain
-                         text (repeatable), e.g. --set plant.r=1e-4 --set both.h=1e-6
+                         controller, both or actuator (which adds the actuator); VALUE is
+                         JSON (2e-7, true, \"text\") or plain text (repeatable), e.g.
+                         --set plant.r=1e-4 --set both.h=1e-6
   --profile TEXT         the controller's profile (a preset name or grammar text), the same
                          as --set controller.profile=TEXT
   --step-size H          communication step [s] (default: the case's, else the FMU's)
@@ -53,6 +58,7 @@ struct Options {
     csv: Option<PathBuf>,
     plant: PathBuf,
     controller: PathBuf,
+    actuator: PathBuf,
     assignments: Vec<Assignment>,
     step_size: Option<f64>,
     stop_time: Option<f64>,
@@ -84,6 +90,7 @@ fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
         csv: None,
         plant: cosim_native::default_plant_fmu(),
         controller: cosim_native::default_controller_fmu(),
+        actuator: cosim_native::default_actuator_fmu(),
         assignments: Vec::new(),
         step_size: None,
         stop_time: None,
@@ -99,6 +106,9 @@ fn parse(mut p: lexopt::Parser) -> Result<Option<Options>, String> {
             Long("plant") => o.plant = text(&mut p, "--plant", "--plant needs a path")?.into(),
             Long("controller") => {
                 o.controller = text(&mut p, "--controller", "--controller needs a path")?.into()
+            }
+            Long("actuator") => {
+                o.actuator = text(&mut p, "--actuator", "--actuator needs a path")?.into()
             }
             Long("set") => o.assignments.push(Assignment::parse(&text(
                 &mut p,
@@ -160,7 +170,7 @@ fn run(o: &Options) -> Result<bool, String> {
     if o.tolerance.is_some() {
         case.tolerance = o.tolerance;
     }
-    let record = master::run(&case, &o.plant, &o.controller)?;
+    let record = master::run(&case, &o.plant, &o.controller, &o.actuator)?;
     println!("{}", record.summary());
     if let Some(path) = &o.csv {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -237,6 +247,7 @@ mod tests {
             "--profile",
             "rise 1us to 60deg; dwell 1us",
             "--log",
+            "--actuator=a.fmu",
         ])
         .unwrap()
         .unwrap();
@@ -249,6 +260,7 @@ mod tests {
         assert_eq!(o.assignments.len(), 2);
         assert_eq!(o.assignments[1].value, "rise 1us to 60deg; dwell 1us");
         assert!(o.log);
+        assert_eq!(o.actuator, PathBuf::from("a.fmu"));
         assert!(options(&["--help"]).unwrap().is_none());
         assert!(options(&["-h", "--bogus"]).unwrap().is_none());
     }

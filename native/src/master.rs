@@ -1,6 +1,7 @@
-//! The closed loop of the plant and the controller FMU, with exactly the exchange of the Python
-//! reference master (`cosim/master.py`), so both give the same numbers. The names, the wiring
-//! and the experiment's rules are the master contract's (`cosim/contract.json`, [`contract`]):
+//! The closed loop of the plant and the controller FMU, and in a case with an actuator section
+//! the actuator FMU between them, with exactly the exchange of the Python reference master
+//! (`cosim/master.py`), so both give the same numbers. The names, the wiring and the
+//! experiment's rules are the master contract's (`cosim/contract.json`, [`contract`]):
 //!
 //! ```text
 //! each FMU:            set the case's parameters by name, fmi2SetupExperiment(tol, t0, stop)
@@ -14,19 +15,27 @@
 //! after the last step: the same exchange at t_n records sample n; fmi2Terminate both
 //! ```
 //!
+//! With an actuator (the contract's actuator rule) it is set up, initialized, stepped and
+//! terminated after the controller, and the exchange runs through it: its outputs are read right
+//! after the plant's (its F and i depend on no input, its i goes to the controller), its inputs
+//! are set from the controller's F, V_cmd and the plant's v, its outputs read again, and its F
+//! goes to the plant. The exchange is one function for both loops: each FMU's inputs are taken
+//! from the sample being recorded, by column, so the third FMU is one more reader and writer.
+//!
 //! A call that returns fmi2Discard, fmi2Error or fmi2Fatal ends the run: the record keeps the
 //! samples of the completed communication points. The loop allocates nothing: the record is
-//! reserved for all n + 1 samples, and each exchange is four batched get/set calls.
+//! reserved for all n + 1 samples, and each exchange is four batched get/set calls (seven with
+//! the actuator).
 
 use crate::case::Case;
-use crate::contract::{Contract, Role, contract, g, omega_c};
+use crate::contract::{Contract, Link, Role, contract, g, omega_c};
 use crate::logging;
 use crate::record::{Record, Status};
 use crate::slave::{CallFailure, Fmu, SetError, Slave};
 use crate::variables::Kind;
+use std::ops::Range;
 use std::time::Instant;
 
-/// The experiment a run follows, its stop time known.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Experiment {
     pub start_time: f64,
@@ -60,6 +69,26 @@ impl Plan {
     }
 }
 
+/// The loaded FMUs of a run by role: the actuator's is needed by a case with an actuator
+/// section only.
+#[derive(Clone, Copy)]
+pub struct Fmus<'a> {
+    pub plant: &'a Fmu,
+    pub controller: &'a Fmu,
+    pub actuator: Option<&'a Fmu>,
+}
+
+impl<'a> Fmus<'a> {
+    /// The FMU of `role`, if the run has it.
+    pub fn of(&self, role: Role) -> Option<&'a Fmu> {
+        match role {
+            Role::Plant => Some(self.plant),
+            Role::Controller => Some(self.controller),
+            Role::Actuator => self.actuator,
+        }
+    }
+}
+
 /// The contract's rule: the case's step, else the controller's DefaultExperiment (then the
 /// plant's); the case's stop time, else the one the controller FMU will give (an error here
 /// when it has no variable to give it).
@@ -81,40 +110,143 @@ pub fn plan(case: &Case, plant: &Fmu, controller: &Fmu) -> Result<Plan, String> 
         }
         None => {
             let var = &contract().stop_time_variable;
-            let fmu = match var.role {
-                Role::Plant => plant,
-                Role::Controller => controller,
+            let fmus = Fmus {
+                plant,
+                controller,
+                actuator: None,
             };
-            fmu.real_vrs(&[&var.name]).map_err(|_| {
-                format!(
-                    "no stop time: the case gives none and the {} FMU {} has no Real '{}' to take it from (give --stop-time)",
-                    var.role.name(),
-                    fmu.model_name,
-                    var.name
-                )
-            })?;
+            let fmu = fmus.of(var.role);
+            fmu.and_then(|f| f.real_vrs(&[&var.name]).ok())
+                .ok_or_else(|| {
+                    format!(
+                        "no stop time: the case gives none and the {} FMU {} has no Real '{}' to take it from (give --stop-time)",
+                        var.role.name(),
+                        fmu.map_or("", |f| f.model_name.as_str()),
+                        var.name
+                    )
+                })?;
         }
     }
     Ok(plan)
 }
 
-/// Value references the loop uses, looked up once, and the values wired from one FMU to the
-/// other (by index among the recorded outputs).
+/// The instances of a run by role, in the order they are set up, initialized, stepped and
+/// terminated.
+struct Slaves<'a> {
+    plant: Slave<'a>,
+    controller: Slave<'a>,
+    actuator: Option<Slave<'a>>,
+}
+
+impl<'a> Slaves<'a> {
+    fn get(&mut self, role: Role) -> Option<&mut Slave<'a>> {
+        match role {
+            Role::Plant => Some(&mut self.plant),
+            Role::Controller => Some(&mut self.controller),
+            Role::Actuator => self.actuator.as_mut(),
+        }
+    }
+
+    /// The instance a contract variable belongs to.
+    fn of(&mut self, s: &crate::contract::Signal) -> Result<&mut Slave<'a>, String> {
+        self.get(s.role)
+            .ok_or_else(|| format!("contract: {s}: the case has no {}", s.role.name()))
+    }
+
+    /// Every instance with its role: plant, controller, then the actuator.
+    fn each(&mut self) -> impl Iterator<Item = (Role, &mut Slave<'a>)> {
+        Role::ALL
+            .into_iter()
+            .zip([
+                Some(&mut self.plant),
+                Some(&mut self.controller),
+                self.actuator.as_mut(),
+            ])
+            .filter_map(|(role, slave)| Some((role, slave?)))
+    }
+
+    /// Frees the instances, the actuator first and the plant last (as the Python master).
+    fn free(self) {
+        let Slaves {
+            plant,
+            controller,
+            actuator,
+        } = self;
+        drop(actuator);
+        drop(controller);
+        drop(plant);
+    }
+}
+
+/// One FMU's side of the exchange: its recorded outputs (value references and their columns in
+/// the sample) and the inputs the master sets (value references, the column of the sample each
+/// comes from, and the values being set).
+struct Port {
+    outputs: Vec<u32>,
+    columns: Range<usize>,
+    inputs: Vec<u32>,
+    sources: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Port {
+    /// The port of `role` in a loop with the `links` of the case's wiring.
+    fn new(c: &Contract, fmu: &Fmu, role: Role, links: &[Link]) -> Result<Self, String> {
+        let outputs: Vec<&str> = c.outputs(role).iter().map(String::as_str).collect();
+        let start = match role {
+            Role::Plant => 0,
+            Role::Controller => c.plant_outputs.len(),
+            Role::Actuator => c.width(),
+        };
+        let mut inputs = Vec::new();
+        let mut sources = Vec::new();
+        for l in links.iter().filter(|l| l.to.role == role) {
+            inputs.push(l.to.name.as_str());
+            sources.push(
+                c.column(&l.from)
+                    .ok_or(format!("{} is not recorded", l.from))?,
+            );
+        }
+        Ok(Port {
+            outputs: fmu.real_vrs(&outputs)?,
+            columns: start..start + outputs.len(),
+            inputs: fmu.real_vrs(&inputs)?,
+            values: vec![0.0; sources.len()],
+            sources,
+        })
+    }
+
+    /// Reads the outputs into their columns of `row`.
+    #[inline]
+    fn read(&self, slave: &mut Slave, row: &mut [f64]) -> Result<(), CallFailure> {
+        slave.get_reals(&self.outputs, &mut row[self.columns.clone()])
+    }
+
+    /// Takes the inputs' values from their sources' columns of `row`.
+    #[inline]
+    fn gather(&mut self, row: &[f64]) {
+        for (v, &i) in self.values.iter_mut().zip(&self.sources) {
+            *v = row[i];
+        }
+    }
+
+    /// Sets the inputs to the values gathered.
+    #[inline]
+    fn write(&self, slave: &mut Slave) -> Result<(), CallFailure> {
+        slave.set_reals(&self.inputs, &self.values)
+    }
+}
+
+/// What the loop exchanges: each FMU's port, and the force's derivatives passed to the plant.
 struct Wiring {
-    plant_out: Vec<u32>,
-    controller_out: Vec<u32>,
-    /// The controller's inputs set from the plant's outputs: value references, source indices
-    /// among the plant's outputs, and the values being set.
-    controller_in: Vec<u32>,
-    controller_from: Vec<usize>,
-    controller_values: Vec<f64>,
-    /// The same for the plant's inputs set from the controller's outputs.
-    plant_in: Vec<u32>,
-    plant_from: Vec<usize>,
-    plant_values: Vec<f64>,
-    /// The order of the force's derivatives passed (the controller's hold - 1; 0: none, and
-    /// before initialization ends), and per wired input and order: the controller's output and
-    /// the plant's input value references, the orders, the values.
+    plant: Port,
+    controller: Port,
+    /// The actuator's, in a case with an actuator section.
+    actuator: Option<Port>,
+    /// The order of the force's derivatives passed (0: none, and before initialization ends),
+    /// and per wired plant input and order: the output of the FMU the plant's inputs come from
+    /// (the controller, or the actuator) and the plant's input value references, the orders,
+    /// the values.
     derivative_order: usize,
     derivative_out: Vec<u32>,
     derivative_in: Vec<u32>,
@@ -126,55 +258,38 @@ struct Wiring {
 }
 
 impl Wiring {
-    fn new(c: &Contract, plant: &Fmu, controller: &Fmu) -> Result<Self, String> {
-        let names = |role| {
-            c.outputs(role)
-                .iter()
-                .map(String::as_str)
-                .collect::<Vec<_>>()
-        };
-        let to_controller = c.links(Role::Plant, Role::Controller);
-        let to_plant = c.links(Role::Controller, Role::Plant);
-        fn inputs<'a>(links: &[(usize, &'a str)]) -> Vec<&'a str> {
-            links.iter().map(|(_, n)| *n).collect()
-        }
+    fn new(c: &Contract, fmus: &Fmus) -> Result<Self, String> {
+        let links = c.wiring_of(fmus.actuator.is_some());
+        let plant = Port::new(c, fmus.plant, Role::Plant, links)?;
+        let shifted_values = vec![0.0; plant.values.len()];
         Ok(Wiring {
-            plant_out: plant.real_vrs(&names(Role::Plant))?,
-            controller_out: controller.real_vrs(&names(Role::Controller))?,
-            controller_in: controller.real_vrs(&inputs(&to_controller))?,
-            controller_from: to_controller.iter().map(|(i, _)| *i).collect(),
-            controller_values: vec![0.0; to_controller.len()],
-            plant_in: plant.real_vrs(&inputs(&to_plant))?,
-            plant_from: to_plant.iter().map(|(i, _)| *i).collect(),
-            plant_values: vec![0.0; to_plant.len()],
+            controller: Port::new(c, fmus.controller, Role::Controller, links)?,
+            actuator: fmus
+                .actuator
+                .map(|a| Port::new(c, a, Role::Actuator, links))
+                .transpose()?,
+            plant,
             derivative_order: 0,
             derivative_out: Vec::new(),
             derivative_in: Vec::new(),
             derivative_orders: Vec::new(),
             derivative_values: Vec::new(),
-            shifted_values: vec![0.0; to_plant.len()],
+            shifted_values,
             shifted_derivatives: Vec::new(),
         })
     }
 
-    /// Passes the force's derivatives to `order` from now on: each wired controller output's
-    /// (fmi2GetRealOutputDerivatives) to its plant input (fmi2SetRealInputDerivatives).
-    fn pass_derivatives(
-        &mut self,
-        c: &Contract,
-        plant: &Fmu,
-        controller: &Fmu,
-        order: usize,
-    ) -> Result<(), String> {
-        let to_plant = c.links(Role::Controller, Role::Plant);
-        let outputs: Vec<&str> = c
-            .outputs(Role::Controller)
-            .iter()
-            .map(String::as_str)
-            .collect();
-        for (i, input) in &to_plant {
-            let out = controller.real_vrs(&[outputs[*i]])?[0];
-            let inp = plant.real_vrs(&[input])?[0];
+    /// Passes the force's derivatives to `order` from now on: each wired output's
+    /// (fmi2GetRealOutputDerivatives of the controller, or of the actuator in a three-FMU
+    /// case) to its plant input (fmi2SetRealInputDerivatives).
+    fn pass_derivatives(&mut self, c: &Contract, fmus: &Fmus, order: usize) -> Result<(), String> {
+        let links = c.wiring_of(fmus.actuator.is_some());
+        for l in links.iter().filter(|l| l.to.role == Role::Plant) {
+            let source = fmus
+                .of(l.from.role)
+                .ok_or(format!("{} -> {}: no such FMU", l.from, l.to))?;
+            let out = source.real_vrs(&[&l.from.name])?[0];
+            let inp = fmus.plant.real_vrs(&[&l.to.name])?[0];
             for o in 1..=order {
                 self.derivative_out.push(out);
                 self.derivative_in.push(inp);
@@ -191,7 +306,7 @@ impl Wiring {
     /// and derivative of the polynomial the exchange set (a held value stays as it is).
     fn shift_plant_inputs(&mut self, plant: &mut Slave, tau: f64) -> Result<(), CallFailure> {
         let d = self.derivative_order;
-        for (i, &value) in self.plant_values.iter().enumerate() {
+        for (i, &value) in self.plant.values.iter().enumerate() {
             let derivs = &self.derivative_values[i * d..(i + 1) * d];
             // coefficients c_0 = value, c_j = the j-th derivative; the k-th derivative at tau is
             // sum_j>=k c_j tau^(j-k)/(j-k)!
@@ -210,7 +325,7 @@ impl Wiring {
                 }
             }
         }
-        plant.set_reals(&self.plant_in, &self.shifted_values)?;
+        plant.set_reals(&self.plant.inputs, &self.shifted_values)?;
         if d > 0 {
             plant.set_input_derivatives(
                 &self.derivative_in,
@@ -221,48 +336,62 @@ impl Wiring {
         Ok(())
     }
 
-    /// Plant outputs → controller → plant inputs at one communication point, the sample into
-    /// `row` (the plant's outputs, then the controller's).
+    /// The exchange at a communication point, the sample into `row` (the plant's outputs, the
+    /// controller's, then the actuator's), in `order` (see the contract's rules):
+    /// "feedthrough" sets an FMU's inputs before it reads its outputs (as in initialization
+    /// mode, where a get may follow a set); "standard", FMI 2.0's order (section 4.2.1), reads
+    /// every FMU's outputs first, so no fmi2GetXXX follows an fmi2SetXXX before the next
+    /// fmi2DoStep. The actuator's outputs are read right after the plant's (its i reaches the
+    /// controller) and again after its inputs are set (the recorded ones).
     #[inline]
-    /// The exchange at a communication point, in `order` (see the contract's rules):
-    /// "feedthrough" sets the controller's inputs before it reads the controller's outputs (as
-    /// in initialization mode, where a get may follow a set); "standard", FMI 2.0's order
-    /// (section 4.2.1), reads both FMUs' outputs first, so no fmi2GetXXX follows an fmi2SetXXX
-    /// before the next fmi2DoStep.
     fn exchange_in(
         &mut self,
         order: &str,
-        plant: &mut Slave,
-        controller: &mut Slave,
+        s: &mut Slaves,
         row: &mut [f64],
     ) -> Result<(), CallFailure> {
         let feedthrough = order == "feedthrough";
-        let (p, c) = row.split_at_mut(self.plant_out.len());
-        plant.get_reals(&self.plant_out, p)?;
-        for (v, &i) in self.controller_values.iter_mut().zip(&self.controller_from) {
-            *v = p[i];
+        self.plant.read(&mut s.plant, row)?;
+        if let (Some(port), Some(actuator)) = (&self.actuator, &mut s.actuator) {
+            // its F and i depend on no input
+            port.read(actuator, row)?;
         }
+        self.controller.gather(row);
         if feedthrough {
-            controller.set_reals(&self.controller_in, &self.controller_values)?;
+            self.controller.write(&mut s.controller)?;
         }
-        controller.get_reals(&self.controller_out, c)?;
+        self.controller.read(&mut s.controller, row)?;
+        // The FMU the plant's force comes from: its derivatives are read with its outputs,
+        // before any input is set in FMI 2.0's order.
+        let source = match (&mut self.actuator, &mut s.actuator) {
+            (Some(port), Some(actuator)) => {
+                port.gather(row);
+                if feedthrough {
+                    // its V and P depend on its inputs: set before they are read
+                    port.write(actuator)?;
+                }
+                port.read(actuator, row)?;
+                actuator
+            }
+            _ => &mut s.controller,
+        };
         if self.derivative_order > 0 {
-            // every output is read before any input is set (FMI 2.0 section 4.2.1)
-            controller.get_output_derivatives(
+            source.get_output_derivatives(
                 &self.derivative_out,
                 &self.derivative_orders,
                 &mut self.derivative_values,
             )?;
         }
         if !feedthrough {
-            controller.set_reals(&self.controller_in, &self.controller_values)?;
+            if let (Some(port), Some(actuator)) = (&self.actuator, &mut s.actuator) {
+                port.write(actuator)?;
+            }
+            self.controller.write(&mut s.controller)?;
         }
-        for (v, &i) in self.plant_values.iter_mut().zip(&self.plant_from) {
-            *v = c[i];
-        }
-        plant.set_reals(&self.plant_in, &self.plant_values)?;
+        self.plant.gather(row);
+        self.plant.write(&mut s.plant)?;
         if self.derivative_order > 0 {
-            plant.set_input_derivatives(
+            s.plant.set_input_derivatives(
                 &self.derivative_in,
                 &self.derivative_orders,
                 &self.derivative_values,
@@ -323,6 +452,7 @@ fn master_warnings(
     let mut read = |s: &crate::contract::Signal| match s.role {
         Role::Plant => plant.get_number(&s.name).ok(),
         Role::Controller => controller.get_number(&s.name).ok(),
+        Role::Actuator => None,
     };
     let gains: Vec<Option<f64>> = c.guidance.gains.iter().map(&mut read).collect();
     // The guidance was measured for a held force: not applied when its derivatives are passed.
@@ -369,9 +499,6 @@ enum Phase {
     Stepping,
 }
 
-/// Runs `case` on loaded FMUs. `Err` for a mistake in the case (unknown variable, wrong type,
-/// no step, no stop time) or an FMU that cannot be instantiated; a call the FMU refuses ends
-/// the run with that status in the record.
 /// Why a run gave no record.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunError {
@@ -406,37 +533,83 @@ impl From<RunError> for String {
     }
 }
 
+/// Runs a two-FMU `case` on loaded FMUs (a case with an actuator section needs
+/// [`run_loaded_with`]). `Err` for a mistake in the case (unknown variable, wrong type, no step,
+/// no stop time) or an FMU that cannot be instantiated; a call the FMU refuses ends the run with
+/// that status in the record.
 pub fn run_loaded(case: &Case, plant_fmu: &Fmu, controller_fmu: &Fmu) -> Result<Record, RunError> {
-    run_timed(case, plant_fmu, controller_fmu, Instant::now())
+    run_loaded_with(case, plant_fmu, controller_fmu, None)
 }
 
-/// Loads both FMUs and runs `case` (the wall time includes unpacking them).
+/// Runs `case` on loaded FMUs: `actuator_fmu` is the actuator a case with an actuator section
+/// runs between the controller and the plant (unused by a case without one).
+pub fn run_loaded_with(
+    case: &Case,
+    plant_fmu: &Fmu,
+    controller_fmu: &Fmu,
+    actuator_fmu: Option<&Fmu>,
+) -> Result<Record, RunError> {
+    run_timed(
+        case,
+        plant_fmu,
+        controller_fmu,
+        actuator_fmu,
+        Instant::now(),
+    )
+}
+
+/// Loads the FMUs and runs `case` (the wall time includes unpacking them); the actuator FMU
+/// only for a case with an actuator section.
 pub fn run(
     case: &Case,
     plant_path: &std::path::Path,
     controller_path: &std::path::Path,
+    actuator_path: &std::path::Path,
 ) -> Result<Record, RunError> {
     let start = Instant::now();
     let plant = Fmu::load(plant_path)?;
     let controller = Fmu::load(controller_path)?;
-    run_timed(case, &plant, &controller, start)
+    let actuator = match case.actuator {
+        Some(_) => Some(Fmu::load(actuator_path)?),
+        None => None,
+    };
+    run_timed(case, &plant, &controller, actuator.as_ref(), start)
 }
+
+/// The value of the actuator's `drive` parameter that applies its voltage input (the contract's
+/// actuator rule: drive = 2, voltage).
+const VOLTAGE_DRIVE: (&str, f64) = ("drive", 2.0);
 
 fn run_timed(
     case: &Case,
     plant_fmu: &Fmu,
     controller_fmu: &Fmu,
+    actuator_fmu: Option<&Fmu>,
     start: Instant,
 ) -> Result<Record, RunError> {
     let c = contract();
-    let plan = plan(case, plant_fmu, controller_fmu)?;
-    let mut wiring = Wiring::new(c, plant_fmu, controller_fmu)?;
-    let fmu_of = |role| match role {
-        Role::Plant => plant_fmu,
-        Role::Controller => controller_fmu,
+    let roles = case.roles();
+    let three = case.actuator.is_some();
+    let fmus = Fmus {
+        plant: plant_fmu,
+        controller: controller_fmu,
+        actuator: match actuator_fmu {
+            Some(a) if three => Some(a),
+            Some(_) => None,
+            None if three => {
+                return Err(RunError::Invalid(format!(
+                    "case: '{}': no {} FMU to run it with",
+                    c.actuator_case_key, c.actuator_fmu
+                )));
+            }
+            None => None,
+        },
     };
+    let plan = plan(case, plant_fmu, controller_fmu)?;
+    let mut wiring = Wiring::new(c, &fmus)?;
+    let fmu_of = |role| fmus.of(role).expect("an FMU for each of the case's roles");
     let mut units = vec![c.time_unit.clone()];
-    for role in Role::ALL {
+    for &role in roles {
         let names: Vec<&str> = c.outputs(role).iter().map(String::as_str).collect();
         units.extend(fmu_of(role).units(&names)?);
     }
@@ -458,20 +631,21 @@ fn run_timed(
         case.name.clone(),
         plan.start_time,
         plan.step_size,
-        c.width(),
+        roles,
         units,
     );
     if let Some(stop) = plan.stop_time {
         record.plan(plan.experiment(stop)?.steps);
     }
-    let mut scratch = vec![0.0; c.width()];
+    let mut scratch = vec![0.0; c.width_of(roles)];
     // Every name and value of the case fits its FMU, before anything is instantiated.
-    for role in Role::ALL {
-        let other = match role {
-            Role::Plant => Role::Controller,
-            Role::Controller => Role::Plant,
-        };
-        let wired: Vec<&str> = c.links(other, role).iter().map(|(_, n)| *n).collect();
+    for &role in roles {
+        let wired: Vec<&str> = c
+            .wiring_of(three)
+            .iter()
+            .filter(|l| l.to.role == role)
+            .map(|l| l.to.name.as_str())
+            .collect();
         let fmu = fmu_of(role);
         for (name, value) in case.parameters(role) {
             fmu.variables
@@ -480,18 +654,21 @@ fn run_timed(
     }
     logging::take_failures();
 
-    let mut plant = plant_fmu.instantiate(Role::Plant.name())?;
-    let mut controller = controller_fmu.instantiate(Role::Controller.name())?;
+    let mut slaves = Slaves {
+        plant: plant_fmu.instantiate(Role::Plant.name())?,
+        controller: controller_fmu.instantiate(Role::Controller.name())?,
+        actuator: fmus
+            .actuator
+            .map(|a| a.instantiate(Role::Actuator.name()))
+            .transpose()?,
+    };
     let (h, t0) = (plan.step_size, plan.start_time);
     let mut done = 0usize;
     let mut phase = Phase::Initialization;
     let mut loop_start = Instant::now();
     let outcome: Result<(), Stop> = (|| {
-        for (slave, values) in [
-            (&mut plant, &case.plant),
-            (&mut controller, &case.controller),
-        ] {
-            slave.set_all(values)?;
+        for (role, slave) in slaves.each() {
+            slave.set_all(case.parameters(role))?;
             slave.setup_experiment(plan.tolerance, t0, plan.stop_time)?;
         }
         // The step the controller's held-force compensation assumes before its first
@@ -499,23 +676,22 @@ fn run_timed(
         // sets it.
         let t_s = &c.step_size_parameter;
         if !case.parameters(t_s.role).contains_key(&t_s.name)
-            && fmu_of(t_s.role).variables.contains(&t_s.name)
+            && fmus
+                .of(t_s.role)
+                .is_some_and(|f| f.variables.contains(&t_s.name))
         {
-            let slave = match t_s.role {
-                Role::Plant => &mut plant,
-                Role::Controller => &mut controller,
-            };
-            slave.set(&t_s.name, &serde_json::Value::from(h))?;
+            slaves
+                .of(t_s)
+                .map_err(Stop::Invalid)?
+                .set(&t_s.name, &serde_json::Value::from(h))?;
         }
-        plant.enter_initialization_mode()?;
-        controller.enter_initialization_mode()?;
+        for (_, slave) in slaves.each() {
+            slave.enter_initialization_mode()?;
+        }
         if plan.stop_time.is_none() {
             // The stop time the FMU gives (the controller's profile_duration): known only now.
             let var = &c.stop_time_variable;
-            let slave = match var.role {
-                Role::Plant => &mut plant,
-                Role::Controller => &mut controller,
-            };
+            let slave = slaves.of(var).map_err(Stop::Invalid)?;
             let vr = slave.fmu.real_vrs(&[&var.name]).map_err(Stop::Invalid)?;
             let mut duration = [0.0];
             slave.get_reals(&vr, &mut duration)?;
@@ -530,34 +706,34 @@ fn run_timed(
             record.plan(plan.experiment(t0 + d).map_err(Stop::Invalid)?.steps);
         }
         let n = record.steps_planned;
-        wiring.exchange_in("feedthrough", &mut plant, &mut controller, &mut scratch)?;
-        plant.exit_initialization_mode()?;
-        controller.exit_initialization_mode()?;
+        wiring.exchange_in("feedthrough", &mut slaves, &mut scratch)?;
+        for (_, slave) in slaves.each() {
+            slave.exit_initialization_mode()?;
+        }
         record.limits = c
             .figures
             .iter()
             .map(|f| {
                 let (_, var) = f.limit.as_ref()?;
-                match var.role {
-                    Role::Plant => plant.get_real(&var.name),
-                    Role::Controller => controller.get_real(&var.name),
-                }
-                .ok()
+                slaves.get(var.role)?.get_real(&var.name).ok()
             })
             .collect();
         record.init_time = loop_start.elapsed().as_secs_f64();
         // The order of the force's derivatives: the controller's hold - 1, passed when the plant
-        // takes input derivatives (the contract's input_derivatives).
+        // takes input derivatives (the contract's input_derivatives); through an actuator the
+        // plant gets the actuator's force, not the controller's.
         let mut early = Vec::new();
         let hold = &c.hold;
-        let hold_slave = match hold.role {
-            Role::Plant => &mut plant,
-            Role::Controller => &mut controller,
-        };
+        let hold_slave = slaves.of(hold).map_err(Stop::Invalid)?;
         if hold_slave.fmu.variables.contains(&hold.name) {
             let wanted = hold_slave.get_number(&hold.name).map_err(Stop::Invalid)? as i64 - 1;
             let gives = i64::from(controller_fmu.max_output_derivative_order);
-            if wanted > 0 && !(plant_fmu.can_interpolate_inputs && gives >= wanted) {
+            if wanted > 0 && three {
+                early.push(format!(
+                    "the controller's {} asks for the force's derivatives to order {wanted}, but the force reaches the plant through the actuator: the plant gets the actuator's force (with the actuator's own derivatives when it takes them), not the controller's",
+                    hold.name
+                ));
+            } else if wanted > 0 && !(plant_fmu.can_interpolate_inputs && gives >= wanted) {
                 let why = if plant_fmu.can_interpolate_inputs {
                     format!("the controller gives them to order {gives}")
                 } else {
@@ -569,18 +745,37 @@ fn run_timed(
                 ));
             } else if wanted > 0 {
                 wiring
-                    .pass_derivatives(c, plant_fmu, controller_fmu, wanted as usize)
+                    .pass_derivatives(c, &fmus, wanted as usize)
                     .map_err(Stop::Invalid)?;
+            }
+        }
+        // The step-size guidance is for the controller's held force.
+        let guidance_order = wiring.derivative_order;
+        if let (Some(actuator_fmu), Some(actuator)) = (fmus.actuator, slaves.actuator.as_mut()) {
+            // The actuator's force reaches the plant with its derivatives (the contract's
+            // actuator rule): in the standard order those of the step that ended at t_k,
+            // continued over the next; in the feedthrough order only with the voltage drive,
+            // those of the voltage just set (the Taylor polynomial of the coil's current).
+            let (drive, voltage) = VOLTAGE_DRIVE;
+            let voltage_drive = actuator_fmu.variables.contains(drive)
+                && actuator.get_number(drive).map_err(Stop::Invalid)? == voltage;
+            if plant_fmu.can_interpolate_inputs && (case.order == "standard" || voltage_drive) {
+                let order = actuator_fmu.max_output_derivative_order.min(2) as usize;
+                if order > 0 {
+                    wiring
+                        .pass_derivatives(c, &fmus, order)
+                        .map_err(Stop::Invalid)?;
+                }
             }
         }
         early.extend(master_warnings(
             case,
-            &mut plant,
-            &mut controller,
+            &mut slaves.plant,
+            &mut slaves.controller,
             h,
             t0,
             t0 + n as f64 * h,
-            wiring.derivative_order,
+            guidance_order,
         ));
         record.master_warnings = early;
         record.derivative_order = wiring.derivative_order;
@@ -593,9 +788,8 @@ fn run_timed(
         loop_start = Instant::now();
         for k in 0..n {
             let t = t0 + k as f64 * h;
-            record.push_with(|row| {
-                wiring.exchange_in(&case.order, &mut plant, &mut controller, row)
-            })?;
+            record.push_with(|row| wiring.exchange_in(&case.order, &mut slaves, row))?;
+            let plant = &mut slaves.plant;
             let warned_p = if case.substeps <= 1 {
                 plant
                     .do_step(t, h)
@@ -613,7 +807,7 @@ fn run_timed(
                         t + (j + 1) as f64 * h / m as f64
                     };
                     if j > 0 {
-                        wiring.shift_plant_inputs(&mut plant, tj - t)?;
+                        wiring.shift_plant_inputs(plant, tj - t)?;
                     }
                     warned |= plant
                         .do_step(tj, t_next - tj)
@@ -621,16 +815,22 @@ fn run_timed(
                 }
                 warned
             };
-            let warned_c = controller
+            let mut warned_c = slaves
+                .controller
                 .do_step(t, h)
                 .map_err(|f| Stop::Step(f, Role::Controller))?;
+            if let Some(actuator) = &mut slaves.actuator {
+                warned_c |= actuator
+                    .do_step(t, h)
+                    .map_err(|f| Stop::Step(f, Role::Actuator))?;
+            }
             record.warnings += usize::from(warned_p || warned_c);
             done = k + 1;
         }
-        record
-            .push_with(|row| wiring.exchange_in(&case.order, &mut plant, &mut controller, row))?;
-        plant.terminate()?;
-        controller.terminate()?;
+        record.push_with(|row| wiring.exchange_in(&case.order, &mut slaves, row))?;
+        for (_, slave) in slaves.each() {
+            slave.terminate()?;
+        }
         Ok(())
     })();
     record.loop_time = loop_start.elapsed().as_secs_f64();
@@ -678,11 +878,9 @@ fn run_timed(
         }
         Some((f, who)) => {
             let t_k = t0 + done as f64 * h;
-            let reached = match who {
-                Some(Role::Plant) => plant.last_successful_time(),
-                Some(Role::Controller) => controller.last_successful_time(),
-                None => None,
-            };
+            let reached = who
+                .and_then(|w| slaves.get(w))
+                .and_then(|s| s.last_successful_time());
             record.t_end = reached.unwrap_or(t_k);
             record.status = Status::Failed(f.status);
             let mut message = format!(
@@ -710,8 +908,7 @@ fn run_timed(
             record.message = message;
         }
     }
-    drop(controller);
-    drop(plant);
+    slaves.free();
     let mut message: Vec<String> = Vec::new();
     if !record.message.is_empty() {
         message.push(std::mem::take(&mut record.message));

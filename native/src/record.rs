@@ -2,7 +2,7 @@
 //! units), with the CSV the Python master writes (same columns and header) and the summary
 //! figures of the master contract.
 
-use crate::contract::{Contract, contract};
+use crate::contract::{Contract, Role, contract};
 use std::fmt::Write as _;
 use std::io::Write;
 
@@ -46,8 +46,11 @@ pub struct Record {
     /// The order of the force's derivatives passed, and the plant's steps per communication step.
     pub derivative_order: usize,
     pub substeps: usize,
-    /// Samples one after the other, each the plant's outputs, then the controller's, as the
-    /// contract lists them ([`Contract::width`] values).
+    /// The FMUs whose outputs each sample holds, in this order (the plant and the controller,
+    /// and the actuator in a three-FMU case).
+    pub roles: &'static [Role],
+    /// Samples one after the other, each the outputs of `roles` as the contract lists them
+    /// ([`Contract::width_of`] values).
     samples: Vec<f64>,
     width: usize,
     /// Unit of time and of each signal, for the CSV header.
@@ -64,12 +67,12 @@ pub struct Record {
 }
 
 impl Record {
-    /// An empty record of samples of `width` values; [`Record::plan`] reserves them.
+    /// An empty record of samples of the outputs of `roles`; [`Record::plan`] reserves them.
     pub fn new(
         name: String,
         start_time: f64,
         step_size: f64,
-        width: usize,
+        roles: &'static [Role],
         units: Vec<String>,
     ) -> Self {
         Record {
@@ -86,7 +89,8 @@ impl Record {
             derivative_order: 0,
             substeps: 1,
             samples: Vec::new(),
-            width,
+            width: contract().width_of(roles),
+            roles,
             units,
             limits: Vec::new(),
             wall_time: 0.0,
@@ -136,7 +140,7 @@ impl Record {
         self.samples.is_empty()
     }
 
-    /// The samples, one slice of [`Contract::width`] values each.
+    /// The samples, one slice of [`Contract::width_of`] the record's roles values each.
     pub fn rows(&self) -> std::slice::ChunksExact<'_, f64> {
         self.samples.chunks_exact(self.width.max(1))
     }
@@ -155,9 +159,15 @@ impl Record {
         self.start_time + k as f64 * self.step_size
     }
 
-    /// All samples of one signal by its column name (`time`, `plant.x`, `controller.F`).
+    /// The CSV's columns: `time`, then the outputs of the record's roles (`plant.x`, ...).
+    pub fn column_names(&self) -> Vec<String> {
+        contract().column_names_of(self.roles)
+    }
+
+    /// All samples of one signal by its column name (`time`, `plant.x`, `controller.F`,
+    /// `actuator.i`).
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let i = contract().column_names().iter().position(|n| n == name)?;
+        let i = self.column_names().iter().position(|n| n == name)?;
         if i == 0 {
             return Some((0..self.len()).map(|k| self.time(k)).collect());
         }
@@ -168,7 +178,7 @@ impl Record {
     /// the shortest text that reads back to the same number (`1.2e-4`).
     pub fn write_csv(&self, out: impl Write) -> std::io::Result<()> {
         let mut w = csv::Writer::from_writer(out);
-        let header = contract()
+        let header = self
             .column_names()
             .into_iter()
             .zip(&self.units)
@@ -289,7 +299,7 @@ mod tests {
         let width = contract().width();
         let mut units = vec!["s".to_string()];
         units.extend((0..width).map(|i| format!("u{i}")));
-        let mut r = Record::new("t".into(), 0.0, 1e-3, width, units);
+        let mut r = Record::new("t".into(), 0.0, 1e-3, &Role::PAIR, units);
         r.plan(1);
         r.push(&vec![1.0; width]);
         r.push(&vec![2.5e-300; width]);
@@ -312,11 +322,36 @@ mod tests {
     }
 
     #[test]
+    fn a_three_fmu_record_has_the_actuators_columns_last() {
+        let c = contract();
+        let width = c.width_of(&Role::ALL);
+        let units = vec!["u".to_string(); width + 1];
+        let mut r = Record::new("t".into(), 0.0, 1e-3, &Role::ALL, units);
+        let row: Vec<f64> = (0..width).map(|i| i as f64).collect();
+        r.push(&row);
+        assert_eq!(r.column("actuator.i"), Some(vec![(c.width() + 1) as f64]));
+        assert_eq!(
+            r.column("controller.F"),
+            Some(vec![c.plant_outputs.len() as f64])
+        );
+        let mut out = Vec::new();
+        r.write_csv(&mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let header = text.lines().next().unwrap();
+        assert!(
+            header.ends_with(
+                ",controller.V_cmd [u],actuator.F [u],actuator.i [u],actuator.V [u],actuator.P [u]"
+            ),
+            "{header}"
+        );
+    }
+
+    #[test]
     fn a_header_cell_with_a_comma_is_quoted() {
         let width = contract().width();
         let mut units = vec!["s".to_string(), "N,m".to_string()];
         units.extend((1..width).map(|_| "1".to_string()));
-        let mut r = Record::new("t".into(), 0.0, 1e-3, width, units);
+        let mut r = Record::new("t".into(), 0.0, 1e-3, &Role::PAIR, units);
         r.push(&vec![0.0; width]);
         let mut out = Vec::new();
         r.write_csv(&mut out).unwrap();
@@ -337,7 +372,7 @@ mod tests {
             c.column(&crate::contract::Signal::parse(s).unwrap())
                 .unwrap()
         };
-        let mut r = Record::new("t".into(), 0.0, 1e-3, c.width(), vec![]);
+        let mut r = Record::new("t".into(), 0.0, 1e-3, &Role::PAIR, vec![]);
         for &(theta_ref, theta, e_theta, x) in samples {
             let mut row = vec![0.0; c.width()];
             row[col("controller.theta_ref")] = theta_ref;

@@ -62,6 +62,9 @@ fn set_all<M: Model>(model: &mut M, values: &Map<String, Value>) -> Result<(), S
 /// floor, not a master).
 pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     let start = Instant::now();
+    if case.actuator.is_some() {
+        return Err("the floor runs the plant and the controller only".into());
+    }
     let mut plant = Plant::new();
     let mut controller = Controller::new();
     set_all(&mut plant, &case.plant)?;
@@ -73,6 +76,7 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
         match t_s.role {
             Role::Plant => set(&mut plant, &t_s.name, &step)?,
             Role::Controller => set(&mut controller, &t_s.name, &step)?,
+            Role::Actuator => return Err(format!("{t_s}: the floor has no actuator")),
         }
     }
     let plant_out = vrs_of::<Plant, _>(c.outputs(Role::Plant))?;
@@ -145,7 +149,7 @@ pub fn run(case: &Case, ex: &Experiment) -> Result<Record, String> {
     plant.exit_initialization().map_err(fail)?;
     controller.exit_initialization().map_err(fail)?;
 
-    let mut record = Record::new(case.name.clone(), t0, h, c.width(), Vec::new());
+    let mut record = Record::new(case.name.clone(), t0, h, &Role::PAIR, Vec::new());
     record.plan(n);
     record.init_time = start.elapsed().as_secs_f64();
     let mut warnings = Vec::new();
