@@ -11,9 +11,7 @@ cargo clippy --release --workspace --all-targets --quiet -- -D warnings
 ./build_fmu.sh
 cargo test --release --workspace --quiet
 .venv/bin/python -m pytest tests -q
-# cosim-native runs two FMUs only: the three-FMU coil cases (cases/*_coil.json) are checked by
-# the Python master alone
-target/release/cosim-native check $(ls cases/*.json | grep -v '_coil\.json$') --junit results/check-native.xml
+target/release/cosim-native check cases/*.json --junit results/check-native.xml
 .venv/bin/python -m cosim.check cases/*.json --junit results/check-python.xml
 scripts/memcheck.sh
 fuzz/run.sh

@@ -142,6 +142,25 @@ def test_the_shipped_cases_hold_their_expectations(native, plant_fmu, controller
     assert len(table) == 1 + 10 and all(row.startswith("| pass | case") for row in table[1:])
 
 
+def test_the_three_fmu_cases_hold_their_expectations_in_both(native, plant_fmu, controller_fmu, tmp_path,
+                                                             monkeypatch):
+    """The coil cases (an actuator section: three FMUs) are checked by both masters, with the same
+    verdicts and messages; a bound their run misses fails alike in both."""
+    monkeypatch.chdir(ROOT)
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, CASES / "case1_coil.json", CASES / "case2_coil.json")
+    verdicts = same_verdicts(runs)
+    assert runs["native"][0] == 0, runs["native"][1:3]
+    keys = ["status", "peak_x", "max_e_theta_deg", "max_sigma"]
+    assert sorted(verdicts) == sorted(f"{c}_coil/{k}" for c in ("case1", "case2") for k in keys)
+    assert all(passed for passed, _, _ in verdicts.values())
+    tight = make_case(tmp_path, "tight_coil", base="case1_coil", reference=False,
+                      expect={"max_e_theta_deg": {"max": 1e-5}})
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, tight, tag="_tight")
+    verdicts = same_verdicts(runs)
+    assert runs["native"][0] == 1
+    assert [k for k, (passed, _, _) in verdicts.items() if not passed] == ["tight_coil/max_e_theta_deg"]
+
+
 def test_the_shipped_references_are_the_current_run(native, plant_fmu, controller_fmu, tmp_path):
     """--update-reference from either master rewrites a reference to the same bytes as the
     committed file (the values are the run's samples, in the shortest text that reads back)."""

@@ -18,6 +18,10 @@ Tolerances, and why:
   the d-th decimal (and RTOL) of the figure computed from its own CSV, and the two masters' printed
   values within one unit of it (two numbers 1e-12 apart can round to neighbours).
 - Times and step sizes in the run line: RTOL relative.
+- Three FMUs (a case with an `actuator` section, cases/*_coil.json): the exchange is the contract's
+  actuator rule in both masters, call for call, and the masters' own arithmetic is still only
+  t_k = t0 + k h (and, with --substeps, the same Taylor re-expansion of the force), so every
+  recorded signal, the actuator's included, must be the same double: compared bit for bit.
 """
 
 import contextlib
@@ -58,13 +62,16 @@ def run_python(*args):
     return rc, out.getvalue(), err.getvalue()
 
 
-def both(native, plant_fmu, controller_fmu, tmp_path, *args, csv=True):
-    """Runs both masters with the same arguments; (native, python) as (rc, stdout, stderr, csv)."""
+def both(native, plant_fmu, controller_fmu, tmp_path, *args, csv=True, actuator_fmu=None):
+    """Runs both masters with the same arguments (and --actuator when given); (native, python) as
+    (rc, stdout, stderr, csv)."""
     runs = []
+    fmus = ["--plant", plant_fmu, "--controller", controller_fmu]
+    fmus += ["--actuator", actuator_fmu] if actuator_fmu else []
     for who, run in (("native", lambda *a: run_native(native, *a)), ("python", run_python)):
         path = tmp_path / f"{who}.csv"
         extra = ["--csv", str(path)] if csv else []
-        rc, out, err = run(*args, "--plant", plant_fmu, "--controller", controller_fmu, *extra)
+        rc, out, err = run(*args, *fmus, *extra)
         runs.append((rc, out, err, path))
     return runs
 
@@ -75,7 +82,7 @@ def both(native, plant_fmu, controller_fmu, tmp_path, *args, csv=True):
 
 HEAD = re.compile(
     r"^(?P<name>\S+): (?P<status>\w+) at t = (?P<t_end>\S+) s after (?P<steps>\d+)/(?P<planned>\d+) "
-    r"steps of (?P<h>\S+) s;"
+    r"steps of (?P<h>\S+) s[;,]"
 )
 
 
@@ -126,12 +133,15 @@ def assert_close(got, ref, what, rtol=RTOL):
 
 
 def assert_same_csv(native_csv, python_csv):
-    """Same header (the contract's columns with the FMUs' units), same number of samples, every
-    column within RTOL; returns the columns (native, python)."""
+    """Same header (the contract's columns with the FMUs' units, the actuator's last in a
+    three-FMU run), same number of samples, every column within RTOL; returns the columns
+    (native, python)."""
     n_header, n = read_csv(native_csv)
     p_header, p = read_csv(python_csv)
     assert n_header == p_header
-    assert [h.split(" [")[0] for h in n_header] == contract.column_names()
+    names = [h.split(" [")[0] for h in n_header]
+    actuator = [f"{contract.ACTUATOR}.{name}" for name in contract.ACTUATOR_OUTPUTS]
+    assert names in (contract.column_names(), contract.column_names() + actuator)
     for name, ref in p.items():
         got = n[name]
         assert got.shape == ref.shape, name
@@ -262,3 +272,115 @@ def test_the_stop_time_comes_from_the_controllers_profile_duration(native, plant
             lines = err.strip().splitlines()
             assert len(lines) == 1 and "profile_duration" in lines[0] and "no stop time" in lines[0], err
 
+
+
+# --------------------------------------------------------------------------------------------
+# Three FMUs: the actuator between the controller and the plant (the contract's actuator rule)
+# --------------------------------------------------------------------------------------------
+
+
+def assert_bit_for_bit(runs):
+    """Both masters agree (assert_agree) and every recorded signal is the same double; the native
+    run's line and columns."""
+    line = assert_agree(runs)
+    (_, n), (_, p) = read_csv(runs[0][3]), read_csv(runs[1][3])
+    for name, ref in p.items():
+        differs = np.flatnonzero(n[name] != ref)
+        assert differs.size == 0, (f"{name}: {differs.size} samples differ, the first at t = "
+                                   f"{n['time'][differs[0]]:.6g} s: native {n[name][differs[0]]!r}, "
+                                   f"python {ref[differs[0]]!r}")
+    return line, n
+
+
+@pytest.mark.parametrize("order", ["standard", "feedthrough"])
+@pytest.mark.parametrize("name", ["case1_coil", "case2_coil"])
+def test_a_three_fmu_case_runs_bit_for_bit_as_in_the_python_master(native, plant_fmu, controller_fmu, actuator_fmu,
+                                                                    tmp_path, name, order):
+    """The coil cases (coil design, voltage drive) in both orders: the same samples of every
+    signal, the actuator's recorded under its role; the force reaches the plant with the
+    actuator's derivatives in both orders (the voltage drive), the summary says so alike."""
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / f"{name}.json"),
+                "--order", order, actuator_fmu=actuator_fmu)
+    assert runs[0][0] == 0, runs[0][2]
+    line, cols = assert_bit_for_bit(runs)
+    assert line["status"] == "OK" and line["steps"] == line["planned"] == {"case1_coil": 6000, "case2_coil": 7500}[name]
+    for _, out, err, _ in runs:
+        assert ", force derivatives to order 2;" in out.splitlines()[0] and "warning" not in err, (out, err)
+    # the wiring is the three-FMU one: the plant's force is the actuator's, F = K_f i
+    assert np.array_equal(cols["actuator.F"], 0.01 * cols["actuator.i"])
+    assert np.max(np.abs(cols["actuator.i"])) > 1e-3 and np.max(np.abs(cols["controller.V_cmd"])) > 0.1
+
+
+def amplified_case(tmp_path, **actuator) -> str:
+    """case1 through the actuator's current amplifier (its defaults, or `actuator`), 20 us."""
+    spec = json.loads((ROOT / "cases" / "case1.json").read_text(encoding="utf-8"))
+    spec.pop("expect")
+    spec.update(name="amplified", stop_time=2e-5, actuator=actuator)
+    path = tmp_path / "amplified.json"
+    path.write_text(json.dumps(spec))
+    return str(path)
+
+
+@pytest.mark.parametrize("order", ["standard", "feedthrough"])
+def test_sub_steps_through_the_actuator_agree_bit_for_bit(native, plant_fmu, controller_fmu, actuator_fmu, tmp_path,
+                                                          order):
+    """The ideal-force controller through the current amplifier with 4 plant sub-steps: in the
+    standard order the actuator's force is re-expanded with its derivatives at each sub-step, in
+    the feedthrough order (current drive) it is held."""
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, amplified_case(tmp_path), "--order", order,
+                "--substeps", "4", actuator_fmu=actuator_fmu)
+    assert runs[0][0] == 0, runs[0][2]
+    assert_bit_for_bit(runs)
+    derivatives = order == "standard"
+    for _, out, _, _ in runs:
+        assert (", force derivatives to order 2, 4 plant sub-steps each;" in out) == derivatives, out
+        assert ", 4 plant sub-steps each;" in out
+
+
+def test_the_master_warnings_of_a_three_fmu_case_are_the_same(native, plant_fmu, controller_fmu, actuator_fmu,
+                                                               tmp_path):
+    """A controller hold that asks for derivatives (the plant gets the actuator's force instead),
+    a mismatched mechanism and a step too large for the controller's law: the same warning lines
+    from both masters, status Warning, and the same samples."""
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, amplified_case(tmp_path), "--set",
+                "controller.hold=first_order", "--set", "plant.r=4.1e-5", "--step-size", "4e-7",
+                actuator_fmu=actuator_fmu)
+    assert runs[0][0] == 0, runs[0][2]
+    line, _ = assert_bit_for_bit(runs)
+    assert line["status"] == "Warning"
+    warnings = [[w for w in err.splitlines() if w.startswith("warning: ")] for _, _, err, _ in runs]
+    assert warnings[0] == warnings[1] and len(warnings[0]) == 3, warnings
+    assert "reaches the plant through the actuator" in warnings[0][0]
+    assert "plant.r = 4.1e-05 but controller.r = 4e-05" in warnings[0][1]
+    assert warnings[0][2].startswith("warning: step 4e-07 s is omega_c h")
+
+
+def test_a_three_fmu_run_that_fails_ends_alike_in_both(native, plant_fmu, controller_fmu, actuator_fmu, tmp_path):
+    """Through a fast current amplifier a plant 7x softer than the controller's model leaves its
+    stiffness model's range as it does with two FMUs: the same status, step and samples."""
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / "case2.json"),
+                "--set", "plant.E=2e10", "--set", "actuator.amplifier_bandwidth=1e9", "--stop-time", "4e-5",
+                actuator_fmu=actuator_fmu)
+    assert runs[0][0] == 1, runs[0][2]
+    line, _ = assert_bit_for_bit(runs)
+    assert line["status"] == "Discard" and 0 < line["steps"] < line["planned"] == 2000
+    for _, out, _, _ in runs:
+        assert f"fmi2DoStep of the plant failed during stepping in step {line['steps']}" in out
+
+
+@pytest.mark.parametrize("assignment, words", [
+    ("actuator.R_col=5", "actuator.R_col: ElectromagneticActuator has no parameter 'R_col' (did you mean R_coil or "
+                         "L_coil?); its parameters: K_f, L_coil, R_coil,"),
+    ("actuator.drive=bogus", "actuator.drive = 'bogus': not an item of drive; its items: current_amplifier (1), "
+                             "voltage (2)"),
+])
+def test_a_name_or_value_the_actuator_does_not_take_is_refused_by_both(native, plant_fmu, controller_fmu,
+                                                                      actuator_fmu, tmp_path, assignment, words):
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / "case1_coil.json"),
+                "--set", assignment, csv=False, actuator_fmu=actuator_fmu)
+    messages = []
+    for rc, out, err, _ in runs:
+        assert rc == 2 and out == "", (out, err)
+        assert words in err and len(err.splitlines()) == 1, err
+        messages.append(err.split(": ", 1)[1])
+    assert messages[0] == messages[1]

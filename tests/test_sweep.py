@@ -238,6 +238,27 @@ def test_a_row_has_the_figures_of_a_single_cosim_native_run(ci_grid_runs, native
     assert f == pytest.approx(round(r["max_F"] * 1e6, 2), abs=1e-2)
 
 
+def test_a_study_over_a_three_fmu_case_has_the_python_masters_figures(tmp_path, native):
+    """A study over a coil case (an actuator section) runs three FMUs in each batch: its rows'
+    figures are those of the Python master's run with the same settings, to the last bit (the
+    masters exchange the same values in the same calls)."""
+    from cosim.master import run_case
+
+    path = write_study(tmp_path, case=str(ROOT / "cases" / "case1_coil.json"),
+                       grid={"controller.Kp": [1.0e11, 1.4212e11]}, stop_time=2.5e-5)
+    rc, _, stderr = sweep_cli(path, "--out", tmp_path / "out", "--workers", 1, "--quiet")
+    assert rc == 0, stderr
+    table = pd.read_parquet(tmp_path / "out" / "runs.parquet").set_index("id")
+    assert list(table["status"]) == ["OK", "OK"]
+    case = json.loads((ROOT / "cases" / "case1_coil.json").read_text())
+    for _, row in table.iterrows():
+        r = run_case(case, overrides={"controller": {"Kp": float(row["controller.Kp"])}, "stop_time": 2.5e-5},
+                     warn=None)
+        figures = r.figures()
+        for name in ("peak_x", "max_e_theta", "peak_F"):
+            assert row[name] == figures[name], (name, row[name], figures[name])
+
+
 def test_a_failed_run_is_a_row_with_its_status_and_the_fmus_last_log_line(tmp_path, native):
     path = write_study(tmp_path, grid={"plant.I": [7.1458e-24, 1e-25], "plant.m": [-1e-12, 4.025e-12]}, stop_time=2e-5)
     rc, stdout, stderr = sweep_cli(path, "--out", tmp_path / "out", "--workers", 1, "--quiet")
@@ -312,6 +333,23 @@ def test_the_batch_protocol_answers_every_line_in_order(native):
     assert out[0]["figures"]["peak_x"] == pytest.approx(37.72e-6, rel=1e-3)
     assert [round(d["angle_deg"], 2) for d in out[0]["dwells"][:2]] == [30.0, 88.93]
     assert out[4]["steps"] == 100
+    # a case with an actuator section runs three FMUs; an actuator's name it lacks is named
+    coil = json.loads((ROOT / "cases" / "case1_coil.json").read_text())
+    coil.pop("expect")
+    lines = [json.dumps({"id": 1, "case": dict(coil, stop_time=1e-5)}),
+             json.dumps({"id": 2, "case": coil, "set": {"actuator.R_col": 5}}),
+             json.dumps({"id": 3, "case": dict(case, stop_time=1e-5), "set": {"actuator.drive": "voltage"}})]
+    done = subprocess.run([native, "batch"], input="\n".join(lines) + "\n", capture_output=True, text=True, timeout=60)
+    out = [json.loads(x) for x in done.stdout.splitlines()]
+    assert [o["status"] for o in out] == ["OK", "Invalid", "OK"], out
+    assert out[0]["steps"] == 500 and out[0]["figures"]["peak_F"] > 0 and out[0]["figures"]["max_e_theta_deg"] < 0.01
+    assert out[1]["message"].startswith("actuator.R_col: ElectromagneticActuator has no parameter 'R_col'")
+    # the voltage drive without the coil design gets no voltage: the shuttle does not move
+    assert out[2]["figures"]["peak_x"] == 0.0 and out[2]["figures"]["max_e_theta_deg"] > 1.0
+    done = subprocess.run([native, "batch", "--actuator", "missing.fmu"], input=lines[0] + "\n",
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and json.loads(done.stdout)["status"] == "Invalid", done.stdout
+    assert "cannot load missing.fmu" in json.loads(done.stdout)["message"]
     done = subprocess.run([native, "batch", "--plant", "missing.fmu"], input="", capture_output=True, text=True)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
 

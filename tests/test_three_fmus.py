@@ -11,7 +11,7 @@ force passed to the plant with its derivatives), 6.41 deg on case1 and 16.5 deg 
 h -> 0: 6.27 deg at 2.5 ns); the rest is the co-simulation's own one-step delay, since the
 actuator's F depends on no input of the same point (with a 1 GHz amplifier, no lag to speak of:
 0.93 / 2.84 deg at 20 ns, halving with h, the Jacobi figures of docs/physics.md section 6.3).
-The native master refuses such a case in one line.
+The native master runs such a case with the same exchange, bit for bit (tests/test_native_master.py).
 """
 
 from __future__ import annotations
