@@ -443,15 +443,21 @@ impl Contract {
         roles.iter().map(|&r| self.outputs(r).len()).sum()
     }
 
-    /// Index of a recorded signal in a sample: the plant's outputs, then the controller's, then
-    /// (in a three-FMU case) the actuator's.
+    /// The columns of `role`'s outputs in a sample: the plant's first, then the controller's,
+    /// then (in a three-FMU case) the actuator's.
+    pub fn columns(&self, role: Role) -> std::ops::Range<usize> {
+        let start = match role {
+            Role::Plant => 0,
+            Role::Controller => self.plant_outputs.len(),
+            Role::Actuator => self.width(),
+        };
+        start..start + self.outputs(role).len()
+    }
+
+    /// Index of a recorded signal in a sample.
     pub fn column(&self, s: &Signal) -> Option<usize> {
         let i = self.outputs(s.role).iter().position(|n| *n == s.name)?;
-        Some(match s.role {
-            Role::Plant => i,
-            Role::Controller => self.plant_outputs.len() + i,
-            Role::Actuator => self.width() + i,
-        })
+        Some(self.columns(s.role).start + i)
     }
 
     /// CSV columns of a two-FMU case: the time, then `plant.<output>`, then

@@ -87,6 +87,13 @@ impl<'a> Fmus<'a> {
             Role::Actuator => self.actuator,
         }
     }
+
+    /// The run's FMUs with their roles: plant, controller, then the actuator if it has one.
+    pub fn each(&self) -> impl Iterator<Item = (Role, &'a Fmu)> + '_ {
+        Role::ALL
+            .into_iter()
+            .filter_map(|role| Some((role, self.of(role)?)))
+    }
 }
 
 /// The contract's rule: the case's step, else the controller's DefaultExperiment (then the
@@ -193,11 +200,6 @@ impl Port {
     /// The port of `role` in a loop with the `links` of the case's wiring.
     fn new(c: &Contract, fmu: &Fmu, role: Role, links: &[Link]) -> Result<Self, String> {
         let outputs: Vec<&str> = c.outputs(role).iter().map(String::as_str).collect();
-        let start = match role {
-            Role::Plant => 0,
-            Role::Controller => c.plant_outputs.len(),
-            Role::Actuator => c.width(),
-        };
         let mut inputs = Vec::new();
         let mut sources = Vec::new();
         for l in links.iter().filter(|l| l.to.role == role) {
@@ -209,7 +211,7 @@ impl Port {
         }
         Ok(Port {
             outputs: fmu.real_vrs(&outputs)?,
-            columns: start..start + outputs.len(),
+            columns: c.columns(role),
             inputs: fmu.real_vrs(&inputs)?,
             values: vec![0.0; sources.len()],
             sources,
@@ -588,7 +590,6 @@ fn run_timed(
     start: Instant,
 ) -> Result<Record, RunError> {
     let c = contract();
-    let roles = case.roles();
     let three = case.actuator.is_some();
     let fmus = Fmus {
         plant: plant_fmu,
@@ -607,11 +608,10 @@ fn run_timed(
     };
     let plan = plan(case, plant_fmu, controller_fmu)?;
     let mut wiring = Wiring::new(c, &fmus)?;
-    let fmu_of = |role| fmus.of(role).expect("an FMU for each of the case's roles");
     let mut units = vec![c.time_unit.clone()];
-    for &role in roles {
+    for (role, fmu) in fmus.each() {
         let names: Vec<&str> = c.outputs(role).iter().map(String::as_str).collect();
-        units.extend(fmu_of(role).units(&names)?);
+        units.extend(fmu.units(&names)?);
     }
     let unit = |s: &crate::contract::Signal| c.column(s).and_then(|i| units.get(i + 1));
     for f in &c.figures {
@@ -631,22 +631,22 @@ fn run_timed(
         case.name.clone(),
         plan.start_time,
         plan.step_size,
-        roles,
+        case.roles(),
         units,
     );
     if let Some(stop) = plan.stop_time {
         record.plan(plan.experiment(stop)?.steps);
     }
-    let mut scratch = vec![0.0; c.width_of(roles)];
-    // Every name and value of the case fits its FMU, before anything is instantiated.
-    for &role in roles {
+    let mut scratch = vec![0.0; c.width_of(case.roles())];
+    // Every name and value of the case fits its FMU, before anything is instantiated; the
+    // inputs the master sets are not the case's.
+    for (role, fmu) in fmus.each() {
         let wired: Vec<&str> = c
             .wiring_of(three)
             .iter()
             .filter(|l| l.to.role == role)
             .map(|l| l.to.name.as_str())
             .collect();
-        let fmu = fmu_of(role);
         for (name, value) in case.parameters(role) {
             fmu.variables
                 .check_value(&fmu.model_name, role.name(), name, value, &wired)?;
