@@ -335,6 +335,11 @@ def check_case_keys(case: Mapping) -> None:
 _MISMATCH = CONTRACT["mismatch"]
 #: The mechanism parameters both FMUs declare (the plant, and the controller's model of it).
 SHARED_PARAMETERS: tuple[str, ...] = tuple(_MISMATCH["parameters"])
+#: The coil parameters the actuator and the controller's coil design both declare.
+ACTUATOR_SHARED_PARAMETERS: tuple[str, ...] = tuple(_MISMATCH["actuator_parameters"])
+#: The controller variable, and its value, under which the coil parameters are compared.
+ACTUATOR_DESIGN = split(_MISMATCH["actuator_design"]["variable"])
+ACTUATOR_DESIGN_VALUE = int(_MISMATCH["actuator_design"]["value"])
 MISMATCH_KEY: str = _MISMATCH["case_key"]
 MISMATCH_RTOL = float(_MISMATCH["relative_tolerance"])
 
@@ -345,15 +350,16 @@ def declared_mismatch(case: Mapping) -> tuple[str, ...]:
     value = case.get(MISMATCH_KEY)
     if value is None:
         return ()
-    known = ", ".join(SHARED_PARAMETERS)
+    names = SHARED_PARAMETERS + ACTUATOR_SHARED_PARAMETERS
+    known = ", ".join(names)
     if not isinstance(value, list):
-        raise ValueError(f"case: '{MISMATCH_KEY}' must be a list of mechanism parameters ({known}), "
+        raise ValueError(f"case: '{MISMATCH_KEY}' must be a list of shared parameters ({known}), "
                          f"got {json.dumps(value)}")
     for item in value:
-        if not isinstance(item, str) or item not in SHARED_PARAMETERS:
-            hint = did_you_mean(item, SHARED_PARAMETERS) if isinstance(item, str) else ""
-            raise ValueError(f"case: '{MISMATCH_KEY}': {json.dumps(item)} is not a parameter both FMUs "
-                             f"share{hint}; they are: {known}")
+        if not isinstance(item, str) or item not in names:
+            hint = did_you_mean(item, names) if isinstance(item, str) else ""
+            raise ValueError(f"case: '{MISMATCH_KEY}': {json.dumps(item)} is not a parameter the controller "
+                             f"shares with the plant or the actuator{hint}; they are: {known}")
     return tuple(value)
 
 
@@ -362,11 +368,13 @@ def differs(a: float, b: float) -> bool:
     return abs(a - b) > MISMATCH_RTOL * max(abs(a), abs(b))
 
 
-def mismatch_warning(differences: list[tuple[str, str, str]]) -> str:
-    """The one-line warning for (name, plant's value, controller's value) that differ."""
-    parts = "; ".join(f"plant.{n} = {p} but controller.{n} = {c}" for n, p, c in differences)
+def mismatch_warning(differences: list[tuple[str, str, str]], model: str = "plant") -> str:
+    """The one-line warning for (name, the value of `model` (plant or actuator), the controller's
+    value) that differ."""
+    parts = "; ".join(f"{model}.{n} = {p} but controller.{n} = {c}" for n, p, c in differences)
     names = ", ".join(json.dumps(n) for n, _, _ in differences)
-    return (f"the controller's model differs from the plant: {parts} (set both with --set both.NAME=VALUE, "
+    alike = "both.NAME=VALUE" if model == "plant" else f"{model}.NAME=VALUE and controller.NAME=VALUE"
+    return (f"the controller's model differs from the {model}: {parts} (set both with --set {alike}, "
             f"or declare it in the case: \"{MISMATCH_KEY}\": [{names}])")
 
 

@@ -379,14 +379,16 @@ def _value_text(value) -> str:
     return json.dumps(value, ensure_ascii=False) if not isinstance(value, str) else f"'{value}'"
 
 
-def check_value(md, role: str, name: str, value) -> None:
+def check_value(md, role: str, name: str, value, actuator: bool = False) -> None:
     """CaseError unless `value` fits the variable `name` of the model description by its type (as
-    Slave.set will call it): the case's and the command line's values, before instantiation."""
+    Slave.set will call it): the case's and the command line's values, before instantiation. The
+    inputs the master sets (by the three-FMU wiring with `actuator`) are not the case's."""
     var = next((v for v in md.modelVariables if v.name == name), None)
-    wired = {inp for _, inp in contract.wiring("plant" if role == "controller" else "controller", role)}
+    wired = {inp for source in contract.ALL_ROLES if source != role
+             for _, inp in contract.wiring(source, role, actuator)}
     if var is None or var.causality not in ("parameter", "input") or name in wired:
         if var is not None and name in wired:
-            raise CaseError(f"{role}.{name} is an input the master sets at every step from the other FMU; "
+            raise CaseError(f"{role}.{name} is an input the master sets at every step from another FMU; "
                             f"its parameters: {', '.join(settable(md))}")
         raise CaseError(unknown_parameter(md, role, name))
     at = f"{role}.{name} = {_value_text(value)}"
@@ -563,20 +565,28 @@ def _value_text_of(slave: Slave, name: str, value) -> str:
 def _master_warnings(slaves: Mapping[str, Slave], declared: Iterable[str], h: float, t0: float,
                      stop: float, derivative_order: int = 0) -> list[str]:
     """The master's warnings after initialization (the contract's mismatch and step-size rules):
-    the shared mechanism parameters that differ between the FMUs and are not declared, and a
-    step too large for the controller's law (not applied when the force's derivatives are passed:
-    the guidance was measured for a held force)."""
-    plant, controller = slaves["plant"], slaves["controller"]
+    the shared mechanism parameters that differ between the FMUs and are not declared (and, with
+    the actuator and the controller's coil design, the coil parameters that differ between the
+    two), and a step too large for the controller's law (not applied when the force's derivatives
+    are passed: the guidance was measured for a held force)."""
+    controller = slaves["controller"]
     out = []
-    differences = []
-    for name in contract.SHARED_PARAMETERS:
-        if name in declared or name not in plant.variables or name not in controller.variables:
-            continue
-        a, b = plant.get(name), controller.get(name)
-        if contract.differs(float(a), float(b)):
-            differences.append((name, _value_text_of(plant, name, a), _value_text_of(controller, name, b)))
-    if differences:
-        out.append(contract.mismatch_warning(differences))
+    design_role, design = contract.ACTUATOR_DESIGN
+    compared = [("plant", contract.SHARED_PARAMETERS)]
+    if contract.ACTUATOR in slaves and design in slaves[design_role].variables \
+            and int(slaves[design_role].get(design)) == contract.ACTUATOR_DESIGN_VALUE:
+        compared.append((contract.ACTUATOR, contract.ACTUATOR_SHARED_PARAMETERS))
+    for model, names in compared:
+        other = slaves[model]
+        differences = []
+        for name in names:
+            if name in declared or name not in other.variables or name not in controller.variables:
+                continue
+            a, b = other.get(name), controller.get(name)
+            if contract.differs(float(a), float(b)):
+                differences.append((name, _value_text_of(other, name, a), _value_text_of(controller, name, b)))
+        if differences:
+            out.append(contract.mismatch_warning(differences, model))
     gains = []
     for signal in contract.GAINS + (contract.LAW_PARAMETER,):
         role, name = contract.split(signal)
@@ -697,7 +707,7 @@ def run_case(
             slaves[contract.ACTUATOR] = actuator
         for role, slave in slaves.items():
             for name, value in spec[role].items():
-                check_value(slave.md, role, name, value)
+                check_value(slave.md, role, name, value, with_actuator)
         h = _step_size(h_given, slaves)
         if n is None and stop is not None:
             try:

@@ -148,7 +148,8 @@ def slots(key: str, parameters: dict[str, dict[str, Parameter]]) -> list[tuple[s
     if not dot or not name or prefix not in PREFIXES:
         hint = ""
         if prefix == "actuator":
-            hint = " (there is no actuator FMU yet)"
+            hint = (" (a study varies the plant and the controller; the actuator's parameters are the case's "
+                    "actuator section)")
         raise StudyError(f"'{key}': expected plant.NAME, controller.NAME or both.NAME{hint}")
     roles = ROLES if prefix == "both" else (prefix,)
     for role in roles:

@@ -128,7 +128,7 @@ def test_a_value_the_fmu_refuses_is_passed_on_in_its_words(who, assignment, word
 @pytest.mark.parametrize("assignment, expected", [
     ("controller.e_theta=1", "controller.e_theta is an output of FeedbackLinearizingController, not a parameter; "
                              "its parameters: E, F_max"),
-    ("plant.F=1", "plant.F is an input the master sets at every step from the other FMU; its parameters: E, I"),
+    ("plant.F=1", "plant.F is an input the master sets at every step from another FMU; its parameters: E, I"),
     ("both.stiffness_model=exakt", "plant.stiffness_model = 'exakt': not an item of stiffness_model (did you mean "
                                    "exact?); its items: exact (1), rational_fit (2), linear (3)"),
     ("controller.sampled_data_compensation=yes", "controller.sampled_data_compensation = 'yes': "
@@ -162,8 +162,9 @@ def test_a_misspelt_case_key_is_not_ignored(who, tmp_path):
 def test_an_undeclarable_mismatch_gets_the_nearest_shared_parameter(who, tmp_path):
     case = case_file(tmp_path, "typo", mismatch=["stifness_model"])
     line = one_line_error(RUNNERS[who], case)
-    assert line.startswith(f"{who}: {case}: case: 'mismatch': \"stifness_model\" is not a parameter both FMUs share (did "
-                           "you mean stiffness_model?); they are: m, c, E, I, L, h, n_series"), line
+    assert line.startswith(f"{who}: {case}: case: 'mismatch': \"stifness_model\" is not a parameter the controller "
+                           "shares with the plant or the actuator (did you mean stiffness_model?); they are: m, c, E, I, "
+                           "L, h, n_series"), line
 
 
 @pytest.mark.parametrize("who", RUNNERS)
@@ -202,8 +203,8 @@ def test_debug_shows_the_traceback():
                           "steps); steps that divide it: 3.75e-06 s (40 steps) or 5e-06 s (30 steps)"),
     ({"controller": {"Kp": "1,4e11"}}, "controller.Kp = '1,4e11': not a number; Kp is a Real (did you mean 1.4e11?"),
     ({"controller": {"Ki": 1e30}}, "the controller FMU refused the case in initialization: "),
-    ({"mismatch": ["stifness_model"]}, "case: 'mismatch': \"stifness_model\" is not a parameter both FMUs share "
-                                       "(did you mean stiffness_model?)"),
+    ({"mismatch": ["stifness_model"]}, "case: 'mismatch': \"stifness_model\" is not a parameter the controller "
+                                       "shares with the plant or the actuator (did you mean stiffness_model?)"),
 ])
 def test_the_check_names_what_is_wrong_in_a_case(who, tmp_path, changes, expected):
     case = case_file(tmp_path, "wrong", **changes)

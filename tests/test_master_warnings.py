@@ -7,6 +7,11 @@
 - A master warns, in one line on stderr naming both values, when the FMUs' shared mechanism
   parameters differ, unless the case declares the mismatch (`"mismatch": [...]`); `both.` sets
   both and gives no warning. The status is then Warning.
+- With an actuator in the loop and the controller's coil design, the coil parameters the two
+  both declare (R_coil, L_coil, K_f, V_max, command_delay) are compared the same way: an
+  actuator whose command_delay is immediate under a controller that designs for one_step is
+  3.33 deg off on case1_coil, and the controller's estimate says the same, so only the warning
+  tells the user why. An ideal_force controller uses none of them and is not compared.
 - A master warns when omega_c h lies where the law's measured crank error exceeds 0.5 deg, with
   the largest steps for 0.01 / 0.1 / 0.5 deg; the contract's curves are re-measured here at a
   few steps.
@@ -107,6 +112,31 @@ def test_both_changes_both_and_the_error_stays_small(who):
     rc, out, warnings = run(who, CASES / "case1.json", "--set", "both.r=50e-6")
     assert (rc, status(out), warnings) == (0, "OK", [])
     assert figure(out, TRUE) == figure(out, ESTIMATE) <= 0.01
+
+
+@pytest.mark.parametrize("who", MASTERS)
+def test_a_coil_parameter_changed_on_the_actuator_only_warns(who, tmp_path):
+    rc, out, warnings = run(who, CASES / "case1_coil.json", "--set", "actuator.command_delay=immediate",
+                            "--set", "actuator.L_coil=2e-5")
+    assert (rc, status(out)) == (0, "Warning")
+    assert figure(out, TRUE) > 1.0  # the controller designs each voltage for a delay the coil does not have
+    assert warnings == ["warning: the controller's model differs from the actuator: actuator.L_coil = 2e-05 but "
+                        "controller.L_coil = 1e-05; actuator.command_delay = 1 (immediate) but "
+                        "controller.command_delay = 2 (one_step) (set both with --set actuator.NAME=VALUE and "
+                        "controller.NAME=VALUE, or declare it in the case: \"mismatch\": [\"L_coil\", "
+                        "\"command_delay\"])"]
+    # declared: measured, not warned of
+    spec = json.loads((CASES / "case1_coil.json").read_text(encoding="utf-8"))
+    spec["actuator"]["L_coil"] = 2e-5
+    spec["mismatch"] = ["L_coil"]
+    spec.pop("expect")
+    case = tmp_path / "declared_coil.json"
+    case.write_text(json.dumps(spec), encoding="utf-8")
+    rc, out, warnings = run(who, case)
+    assert (rc, status(out), warnings) == (0, "OK", [])
+    # the ideal_force controller ignores the coil parameters: nothing to compare
+    rc, out, warnings = run(who, CASES / "case1.json", "--set", "actuator.L_coil=2e-5")
+    assert (rc, status(out), warnings) == (0, "OK", [])
 
 
 @pytest.mark.parametrize("who", MASTERS)

@@ -388,12 +388,15 @@ def test_a_name_or_value_the_actuator_does_not_take_is_refused_by_both(native, p
 
 @pytest.mark.parametrize("assignment", ["controller.i=0.1", "actuator.v=1", "actuator.F_cmd=1e-4"])
 def test_an_input_the_three_fmu_wiring_sets_is_not_the_cases(native, plant_fmu, controller_fmu, actuator_fmu,
-                                                             assignment):
-    """The native master refuses a case value for an input its three-FMU wiring sets at every
-    step (as both masters do for the two-FMU wiring's controller.x); the Python master's check
-    looks at the two-FMU wiring only and lets these through, to be overwritten."""
-    rc, out, err = run_native(native, str(ROOT / "cases" / "case1_coil.json"), "--set", assignment, "--plant",
-                              plant_fmu, "--controller", controller_fmu, "--actuator", actuator_fmu)
+                                                             tmp_path, assignment):
+    """Both masters refuse a case value for an input their three-FMU wiring sets at every step
+    (as they do for the two-FMU wiring's controller.x), in the same line."""
+    runs = both(native, plant_fmu, controller_fmu, tmp_path, str(ROOT / "cases" / "case1_coil.json"),
+                "--set", assignment, csv=False, actuator_fmu=actuator_fmu)
     name = assignment.split("=")[0]
-    assert rc == 2 and out == "" and len(err.splitlines()) == 1, (out, err)
-    assert err.startswith(f"cosim-native: {name} is an input the master sets at every step"), err
+    messages = []
+    for rc, out, err, _ in runs:
+        assert rc == 2 and out == "" and len(err.splitlines()) == 1, (out, err)
+        messages.append(err.split(": ", 1)[1])
+    assert messages[0] == messages[1]
+    assert messages[0].startswith(f"{name} is an input the master sets at every step from another FMU"), messages

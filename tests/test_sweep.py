@@ -59,7 +59,8 @@ def sweep_cli(*args, timeout=300):
     ({"grid": {"plant.mass": [1e-12]}}, "'plant.mass': the plant FMU has no parameter 'mass'"),
     ({"grid": {"controller.kp": [1e11]}}, "did you mean 'controller.Kp'?"),
     ({"grid": {"shuttle.m": [1e-12]}}, "'shuttle.m': expected plant.NAME, controller.NAME or both.NAME"),
-    ({"grid": {"actuator.L": [1e-3]}}, "(there is no actuator FMU yet)"),
+    ({"grid": {"actuator.L_coil": [1e-5]}}, "(a study varies the plant and the controller; the actuator's "
+                                           "parameters are the case's actuator section)"),
     ({"grid": {"plant.m": []}}, "grid.plant.m: expected a non-empty list"),
     ({"grid": {"plant.m": ["heavy"]}}, "grid.plant.m: every value must be a finite number"),
     ({"grid": {"plant.m": [1e-12], "both.m": [2e-12]}}, "grid.both.m: plant.m is set by grid.plant.m too"),

@@ -110,7 +110,10 @@ impl Default for Case {
 fn mismatch(obj: &Map<String, Value>) -> Result<Vec<String>, String> {
     let c = crate::contract::contract();
     let key = &c.mismatch_key;
-    let known: Vec<&str> = c.shared_parameters.iter().map(String::as_str).collect();
+    let known: Vec<&str> = (c.shared_parameters.iter())
+        .chain(&c.actuator_shared_parameters)
+        .map(String::as_str)
+        .collect();
     let value = match obj.get(key) {
         None | Some(Value::Null) => return Ok(Vec::new()),
         Some(v) => v,
@@ -118,7 +121,7 @@ fn mismatch(obj: &Map<String, Value>) -> Result<Vec<String>, String> {
     let json = |v: &Value| serde_json::to_string(v).unwrap_or_default();
     let Value::Array(items) = value else {
         return Err(format!(
-            "case: '{key}' must be a list of mechanism parameters ({}), got {}",
+            "case: '{key}' must be a list of shared parameters ({}), got {}",
             known.join(", "),
             json(value)
         ));
@@ -128,7 +131,7 @@ fn mismatch(obj: &Map<String, Value>) -> Result<Vec<String>, String> {
         .map(|item| match item.as_str() {
             Some(n) if known.contains(&n) => Ok(n.to_string()),
             other => Err(format!(
-                "case: '{key}': {} is not a parameter both FMUs share{}; they are: {}",
+                "case: '{key}': {} is not a parameter the controller shares with the plant or the actuator{}; they are: {}",
                 json(item),
                 other.map_or(String::new(), |n| crate::contract::did_you_mean(n, &known)),
                 known.join(", ")
@@ -335,18 +338,19 @@ mod tests {
 
     #[test]
     fn a_declared_mismatch_names_shared_parameters_only() {
-        let c = Case::from_json(r#"{"mismatch": ["r", "stiffness_model"]}"#, "m").unwrap();
-        assert_eq!(c.mismatch, ["r", "stiffness_model"]);
+        let c =
+            Case::from_json(r#"{"mismatch": ["r", "stiffness_model", "L_coil"]}"#, "m").unwrap();
+        assert_eq!(c.mismatch, ["r", "stiffness_model", "L_coil"]);
         let e = Case::from_json(r#"{"mismatch": ["stifness_model"]}"#, "m").unwrap_err();
         assert!(
-            e.starts_with("case: 'mismatch': \"stifness_model\" is not a parameter both FMUs share (did you mean stiffness_model?); they are: m, c, E"),
+            e.starts_with("case: 'mismatch': \"stifness_model\" is not a parameter the controller shares with the plant or the actuator (did you mean stiffness_model?); they are: m, c, E"),
             "{e}"
         );
         let e = Case::from_json(r#"{"mismatch": "r"}"#, "m").unwrap_err();
         assert!(e.starts_with("case: 'mismatch' must be a list"), "{e}");
         let e = Case::from_json(r#"{"mismatch": ["Kp"]}"#, "m").unwrap_err();
         assert!(
-            e.contains("\"Kp\" is not a parameter both FMUs share; they are"),
+            e.contains("\"Kp\" is not a parameter the controller shares with the plant or the actuator; they are"),
             "{e}"
         );
     }

@@ -144,6 +144,11 @@ pub struct Contract {
     pub case_keys: Vec<String>,
     /// The mechanism parameters both FMUs declare, compared after initialization.
     pub shared_parameters: Vec<String>,
+    /// The coil parameters the actuator and the controller's coil design both declare, compared
+    /// when the controller's `actuator_design` variable holds `actuator_design_value`.
+    pub actuator_shared_parameters: Vec<String>,
+    pub actuator_design: Signal,
+    pub actuator_design_value: f64,
     /// The case key that lists the ones that differ on purpose.
     pub mismatch_key: String,
     pub mismatch_relative_tolerance: f64,
@@ -347,6 +352,18 @@ impl Contract {
                 figures,
                 case_keys: texts(root, "case_keys")?,
                 shared_parameters: texts(object(root, "mismatch")?, "parameters")?,
+                actuator_shared_parameters: texts(
+                    object(root, "mismatch")?,
+                    "actuator_parameters",
+                )?,
+                actuator_design: signal(
+                    object(object(root, "mismatch")?, "actuator_design")?,
+                    "variable",
+                )?,
+                actuator_design_value: number(
+                    object(object(root, "mismatch")?, "actuator_design")?,
+                    "value",
+                )?,
                 mismatch_key: text(object(root, "mismatch")?, "case_key")?,
                 mismatch_relative_tolerance: number(
                     object(root, "mismatch")?,
@@ -362,12 +379,18 @@ impl Contract {
     }
 
     /// Every wired output and every figure's signal must be a recorded output; the default
-    /// order one of the orders.
+    /// order one of the orders; the coil design a controller variable.
     fn check(&self) -> Result<(), String> {
         if !self.orders.contains(&self.default_order) {
             return Err(format!(
                 "the default order '{}' is not among {:?}",
                 self.default_order, self.orders
+            ));
+        }
+        if self.actuator_design.role != Role::Controller {
+            return Err(format!(
+                "mismatch.actuator_design: {} is not a controller variable",
+                self.actuator_design
             ));
         }
         for l in self.wiring.iter().chain(&self.actuator_wiring) {
@@ -620,18 +643,29 @@ impl Contract {
         (a - b).abs() > self.mismatch_relative_tolerance * a.abs().max(b.abs())
     }
 
-    /// The one-line warning for (name, plant's value, controller's value) that differ.
-    pub fn mismatch_warning(&self, differences: &[(String, String, String)]) -> String {
+    /// The one-line warning for (name, the value of `model` (plant or actuator), the
+    /// controller's value) that differ.
+    pub fn mismatch_warning(
+        &self,
+        model: Role,
+        differences: &[(String, String, String)],
+    ) -> String {
+        let model = model.name();
         let parts: Vec<String> = differences
             .iter()
-            .map(|(n, p, c)| format!("plant.{n} = {p} but controller.{n} = {c}"))
+            .map(|(n, p, c)| format!("{model}.{n} = {p} but controller.{n} = {c}"))
             .collect();
+        let alike = if model == Role::Plant.name() {
+            "both.NAME=VALUE".to_string()
+        } else {
+            format!("{model}.NAME=VALUE and controller.NAME=VALUE")
+        };
         let names: Vec<String> = differences
             .iter()
             .map(|(n, _, _)| format!("\"{n}\""))
             .collect();
         format!(
-            "the controller's model differs from the plant: {} (set both with --set both.NAME=VALUE, or declare it in the case: \"{}\": [{}])",
+            "the controller's model differs from the {model}: {} (set both with --set {alike}, or declare it in the case: \"{}\": [{}])",
             parts.join("; "),
             self.mismatch_key,
             names.join(", ")

@@ -418,13 +418,42 @@ fn value_text(slave: &Slave, name: &str, value: f64) -> String {
     }
 }
 
+/// The parameters of `names` that differ between `model` and the controller and that the case
+/// does not declare: (name, model's value, controller's value). A name either FMU lacks is not
+/// compared.
+fn differences(
+    case: &Case,
+    model: &mut Slave,
+    controller: &mut Slave,
+    names: &[String],
+) -> Vec<(String, String, String)> {
+    let c = contract();
+    let mut out = Vec::new();
+    for name in names {
+        if case.mismatch.contains(name) {
+            continue;
+        }
+        let (Ok(a), Ok(b)) = (model.get_number(name), controller.get_number(name)) else {
+            continue;
+        };
+        if c.differs(a, b) {
+            out.push((
+                name.clone(),
+                value_text(model, name, a),
+                value_text(controller, name, b),
+            ));
+        }
+    }
+    out
+}
+
 /// The master's warnings after initialization (the contract's mismatch and step-size rules):
 /// the shared mechanism parameters that differ between the FMUs and that the case does not
-/// declare, and a step too large for the controller's law.
+/// declare (and, with the actuator and the controller's coil design, the coil parameters that
+/// differ between the two), and a step too large for the controller's law.
 fn master_warnings(
     case: &Case,
-    plant: &mut Slave,
-    controller: &mut Slave,
+    slaves: &mut Slaves,
     h: f64,
     t0: f64,
     stop: f64,
@@ -432,24 +461,17 @@ fn master_warnings(
 ) -> Vec<String> {
     let c = contract();
     let mut out = Vec::new();
-    let mut differences = Vec::new();
-    for name in &c.shared_parameters {
-        if case.mismatch.contains(name) {
-            continue;
-        }
-        let (Ok(a), Ok(b)) = (plant.get_number(name), controller.get_number(name)) else {
-            continue;
-        };
-        if c.differs(a, b) {
-            differences.push((
-                name.clone(),
-                value_text(plant, name, a),
-                value_text(controller, name, b),
-            ));
-        }
+    let (plant, controller) = (&mut slaves.plant, &mut slaves.controller);
+    let d = differences(case, plant, controller, &c.shared_parameters);
+    if !d.is_empty() {
+        out.push(c.mismatch_warning(Role::Plant, &d));
     }
-    if !differences.is_empty() {
-        out.push(c.mismatch_warning(&differences));
+    let coil_design = controller.get_number(&c.actuator_design.name) == Ok(c.actuator_design_value);
+    if let (Some(actuator), true) = (slaves.actuator.as_mut(), coil_design) {
+        let d = differences(case, actuator, controller, &c.actuator_shared_parameters);
+        if !d.is_empty() {
+            out.push(c.mismatch_warning(Role::Actuator, &d));
+        }
     }
     let mut read = |s: &crate::contract::Signal| match s.role {
         Role::Plant => plant.get_number(&s.name).ok(),
@@ -770,8 +792,7 @@ fn run_timed(
         }
         early.extend(master_warnings(
             case,
-            &mut slaves.plant,
-            &mut slaves.controller,
+            &mut slaves,
             h,
             t0,
             t0 + n as f64 * h,

@@ -135,7 +135,7 @@ impl Variables {
             Some(v) if wired.contains(&name) => {
                 let _ = v;
                 return Err(format!(
-                    "{role}.{name} is an input the master sets at every step from the other FMU; its parameters: {}",
+                    "{role}.{name} is an input the master sets at every step from another FMU; its parameters: {}",
                     self.parameters().join(", ")
                 ));
             }
