@@ -363,6 +363,12 @@ def declared_mismatch(case: Mapping) -> tuple[str, ...]:
     return tuple(value)
 
 
+def both_roles(name: str) -> tuple[str, str]:
+    """The FMUs an override both.NAME sets: the model NAME belongs to (the actuator for a coil
+    parameter, else the plant), and the controller's model of it."""
+    return (ACTUATOR if name in ACTUATOR_SHARED_PARAMETERS else "plant"), "controller"
+
+
 def differs(a: float, b: float) -> bool:
     """Whether two values of a shared parameter differ beyond the contract's tolerance."""
     return abs(a - b) > MISMATCH_RTOL * max(abs(a), abs(b))
@@ -373,8 +379,7 @@ def mismatch_warning(differences: list[tuple[str, str, str]], model: str = "plan
     value) that differ."""
     parts = "; ".join(f"{model}.{n} = {p} but controller.{n} = {c}" for n, p, c in differences)
     names = ", ".join(json.dumps(n) for n, _, _ in differences)
-    alike = "both.NAME=VALUE" if model == "plant" else f"{model}.NAME=VALUE and controller.NAME=VALUE"
-    return (f"the controller's model differs from the {model}: {parts} (set both with --set {alike}, "
+    return (f"the controller's model differs from the {model}: {parts} (set both with --set both.NAME=VALUE, "
             f"or declare it in the case: \"{MISMATCH_KEY}\": [{names}])")
 
 

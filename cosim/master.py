@@ -420,8 +420,9 @@ def check_value(md, role: str, name: str, value, actuator: bool = False) -> None
 def merge(case: dict, overrides: Mapping | None) -> dict:
     """`case` with `overrides` applied: keys `plant` and `controller` (name -> value) update the
     FMU's parameters (`actuator` too, which adds the actuator to a case without one), `both`
-    updates plant and controller (e.g. mechanism parameters), any other key replaces the case's
-    own (e.g. `step_size`)."""
+    updates the controller and the model each name belongs to (contract.both_roles: the plant's
+    mechanism parameters, the actuator's coil parameters), any other key replaces the case's own
+    (e.g. `step_size`)."""
     out = copy.deepcopy(case)
     out.setdefault("plant", {})
     out.setdefault("controller", {})
@@ -431,8 +432,9 @@ def merge(case: dict, overrides: Mapping | None) -> dict:
         elif key == contract.ACTUATOR:
             out.setdefault(key, {}).update(value)
         elif key == "both":
-            out["plant"].update(value)
-            out["controller"].update(value)
+            for name, v in value.items():
+                for role in contract.both_roles(name):
+                    out.setdefault(role, {})[name] = v
         else:
             out[key] = copy.deepcopy(value)
     return out
@@ -1185,7 +1187,8 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m cosim.master", description=__doc__.split("\n\n")[0],
         epilog="The summary's crank error is the plant's, max |theta_ref - plant.theta|, then the controller's "
                "estimate (its e_theta). A warning (one line on stderr, status Warning) says when the FMUs' mechanism "
-               "parameters differ (set both with both.NAME; a case lists deliberate differences under \"mismatch\") "
+               "parameters, or the actuator's and the controller's coil parameters, differ (set both with both.NAME; "
+               "a case lists deliberate differences under \"mismatch\") "
                "or when the step is too large for the controller's law (docs/step_size.md). Exit status: 0 run "
                "completed, 1 a call returned fmi2Discard/fmi2Error, 2 bad usage or input (one line on stderr; "
                "--debug adds the traceback).")
@@ -1201,7 +1204,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="stop time [s] (default: the case's, else the controller FMU's profile_duration)")
     ap.add_argument("--set", action="append", default=[], type=_parse_assignment, metavar="FMU.NAME=VALUE",
                     help="override a parameter, e.g. --set controller.Ki=0 (repeatable); both.NAME sets it "
-                         "in both FMUs (the mechanism parameters they share); actuator.NAME adds the actuator")
+                         "on the controller and on the model it models (the plant's mechanism parameters, the "
+                         "actuator's coil parameters R_coil, L_coil, K_f, V_max, command_delay); actuator.NAME "
+                         "adds the actuator")
     ap.add_argument("--order", choices=contract.ORDERS, default=None,
                     help="exchange at a communication point: standard (FMI 2.0: step, read outputs, set "
                          "inputs; the default) or feedthrough (set x, v, then read F at the same point)")

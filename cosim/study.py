@@ -1,8 +1,10 @@
 """Design-study files (docs/studies.md): reading and checking one, and its plan, the list of runs
 with every parameter value drawn.
 
-A study names FMU parameters as ``FMU.NAME`` with FMU ``plant``, ``controller`` or ``both``
-(``both.h``: the same value on both FMUs, the controller's model of the part being the part).
+A study names FMU parameters as ``FMU.NAME`` with FMU ``plant``, ``controller``, ``both`` or,
+over a case with an actuator section, ``actuator`` (``both.h``: the same value on the plant and
+the controller, the controller's model of the part being the part; ``both.L_coil``: on the
+actuator and the controller, for the coil parameters).
 Besides the FMUs' own parameters there is one geometric name, ``width``: the beam's width b in
 its rectangular section, I = b h³ / 12. Naming ``X.width`` makes that FMU's second moment I a
 function of the run's b and h (the FMUs take I and h as separate parameters, h entering only
@@ -26,7 +28,7 @@ import numpy as np
 from . import contract
 
 ROLES = ("plant", "controller")
-PREFIXES = ROLES + ("both",)
+PREFIXES = ROLES + ("both", contract.ACTUATOR)
 #: Keys a study file may have.
 KEYS = ("about", "name", "case", "grid", "monte_carlo", "samples", "seed", "step_size", "stop_time")
 DISTRIBUTIONS = ("normal", "uniform", "relative_normal")
@@ -146,13 +148,12 @@ def slots(key: str, parameters: dict[str, dict[str, Parameter]]) -> list[tuple[s
     """The (role, name) pairs a study key sets, checked against the FMUs' parameters."""
     prefix, dot, name = key.partition(".")
     if not dot or not name or prefix not in PREFIXES:
-        hint = ""
-        if prefix == "actuator":
-            hint = (" (a study varies the plant and the controller; the actuator's parameters are the case's "
-                    "actuator section)")
-        raise StudyError(f"'{key}': expected plant.NAME, controller.NAME or both.NAME{hint}")
-    roles = ROLES if prefix == "both" else (prefix,)
+        raise StudyError(f"'{key}': expected plant.NAME, controller.NAME, both.NAME or actuator.NAME")
+    roles = contract.both_roles(name) if prefix == "both" else (prefix,)
     for role in roles:
+        if role not in parameters:
+            raise StudyError(f"'{key}': the case has no {role} section, so the study runs no {role} FMU "
+                             f"(a three-FMU case such as cases/case1_coil.json has one)")
         ps = parameters[role]
         if name == WIDTH:
             if "I" not in ps or "h" not in ps:
@@ -190,8 +191,11 @@ def _distribution(key: str, spec) -> Distribution:
     return Distribution(kind, a, b)
 
 
-def load(path: str | pathlib.Path, plant_fmu: str | pathlib.Path, controller_fmu: str | pathlib.Path) -> Study:
-    """Reads and checks a study file (the case path is relative to the study file's folder)."""
+def load(path: str | pathlib.Path, plant_fmu: str | pathlib.Path, controller_fmu: str | pathlib.Path,
+         actuator_fmu: str | pathlib.Path | None = None) -> Study:
+    """Reads and checks a study file (the case path is relative to the study file's folder); the
+    actuator FMU (default dist/ElectromagneticActuator.fmu) is read when the case has an actuator
+    section."""
     path = pathlib.Path(path)
     try:
         text = json.loads(path.read_text(encoding="utf-8"))
@@ -207,12 +211,12 @@ def load(path: str | pathlib.Path, plant_fmu: str | pathlib.Path, controller_fmu
             hint = f"did you mean '{close}'? " if close else ""
             raise StudyError(f"{path}: unknown key '{key}' ({hint}a study has: {', '.join(KEYS)})")
     try:
-        return _load(path, text, plant_fmu, controller_fmu)
+        return _load(path, text, plant_fmu, controller_fmu, actuator_fmu)
     except StudyError as e:
         raise StudyError(f"{path}: {e}") from None
 
 
-def _load(path: pathlib.Path, text: dict, plant_fmu, controller_fmu) -> Study:
+def _load(path: pathlib.Path, text: dict, plant_fmu, controller_fmu, actuator_fmu) -> Study:
     if "case" not in text:
         raise StudyError("'case' is missing: the case file the study varies (relative to the study file)")
     if not isinstance(text["case"], str):
@@ -226,7 +230,7 @@ def _load(path: pathlib.Path, text: dict, plant_fmu, controller_fmu) -> Study:
         raise StudyError(f"case: {text['case']} is not JSON: {e.msg} at line {e.lineno}") from None
     if not isinstance(case, dict):
         raise StudyError(f"case: {text['case']} is not a case object")
-    for role in ROLES:
+    for role in contract.ALL_ROLES:
         if not isinstance(case.get(role, {}), dict):
             raise StudyError(f"case: {text['case']}: '{role}' must be an object of name: value")
     expect = case.get("expect")
@@ -237,6 +241,15 @@ def _load(path: pathlib.Path, text: dict, plant_fmu, controller_fmu) -> Study:
             case[key] = _number(key, text[key], positive=True)
 
     parameters = {role: read_parameters(fmu) for role, fmu in zip(ROLES, (plant_fmu, controller_fmu))}
+    if contract.ACTUATOR_CASE_KEY in case:
+        if actuator_fmu is None:
+            from .master import ACTUATOR_FMU
+
+            actuator_fmu = ACTUATOR_FMU
+        if not pathlib.Path(actuator_fmu).exists():
+            raise StudyError(f"case: {text['case']} has an actuator section, but the actuator FMU {actuator_fmu} "
+                             f"is missing (./build_fmu.sh builds it into dist/, or give --actuator)")
+        parameters[contract.ACTUATOR] = read_parameters(actuator_fmu)
 
     grid_text = text.get("grid", {})
     if not isinstance(grid_text, dict):
@@ -288,11 +301,13 @@ def _load(path: pathlib.Path, text: dict, plant_fmu, controller_fmu) -> Study:
         if (role, WIDTH) in taken and (role, "I") in taken:
             raise StudyError(f"{taken[(role, 'I')]}: {role}.I is derived from {taken[(role, WIDTH)]} (I = width h^3 / 12); name one of them")
 
-    # A mechanism parameter varied on one FMU only is the model error the study asks for: it is
-    # declared as the case's mismatch, so the master does not flag every run for it.
+    # A shared parameter (the plant's mechanism, the actuator's coil) varied on one side only is
+    # the model error the study asks for: it is declared as the case's mismatch, so the master
+    # does not flag every run for it.
     varied = {(role, "I" if name == WIDTH else name) for role, name in taken}
-    one_sided = sorted({name for role, name in varied if name in contract.SHARED_PARAMETERS
-                        and {(r, name) for r in ROLES} - varied})
+    one_sided = sorted({name for role, name in varied
+                        if name in contract.SHARED_PARAMETERS + contract.ACTUATOR_SHARED_PARAMETERS
+                        and {(r, name) for r in contract.both_roles(name)} - varied})
     if one_sided:
         try:
             declared = contract.declared_mismatch(case)
@@ -418,7 +433,7 @@ def plan(study: Study) -> Plan:
 
 
 def _run(study: Study, run_id: int, g: int, j: int, values: dict[str, object], nom) -> Run:
-    per_role: dict[str, dict[str, object]] = {role: {} for role in ROLES}
+    per_role: dict[str, dict[str, object]] = {role: {} for role in study.parameters}
     for key, v in values.items():
         for role, name in slots(key, study.parameters):
             per_role[role][name] = v
@@ -429,7 +444,7 @@ def _run(study: Study, run_id: int, g: int, j: int, values: dict[str, object], n
             h = float(per_role[role].get("h", _case_value(study, role, "h")))
             per_role[role]["I"] = b * h**3 / 12.0
             values[f"{role}.I"] = per_role[role]["I"]
-    assignments = {f"{role}.{name}": v for role in ROLES for name, v in per_role[role].items()}
+    assignments = {f"{role}.{name}": v for role, names in per_role.items() for name, v in names.items()}
     return Run(run_id, g, j, values, assignments)
 
 

@@ -23,6 +23,7 @@ import sys
 import time
 import uuid
 
+from cosim import contract
 from cosim import study as study_mod
 from cosim import sweep_task
 from cosim.study import Run, Study, StudyError
@@ -31,6 +32,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 DEFAULT_NATIVE = ROOT / "target" / "release" / "cosim-native"
 DEFAULT_PLANT = ROOT / "dist" / "CompliantMechanism.fmu"
 DEFAULT_CONTROLLER = ROOT / "dist" / "FeedbackLinearizingController.fmu"
+DEFAULT_ACTUATOR = ROOT / "dist" / "ElectromagneticActuator.fmu"
 JOURNAL = "runs.jsonl"
 META = "study.json"
 #: Tries of a batch whose task failed (an exception in the task, or its workers died) before
@@ -204,7 +206,7 @@ def batch_size_for(pending: int, workers: int, requested: int | None) -> int:
 
 
 def run_pending(client, study: Study, runs, journal: Journal, progress: Progress | None, batch_size: int,
-                native: str, plant: str, controller: str, ids: list[int] | None = None) -> dict:
+                native: str, fmus: tuple[tuple[str, str], ...], ids: list[int] | None = None) -> dict:
     """Runs `runs` (the runs at `ids` among them, default all) on the cluster in batches; every
     finished batch goes into the journal at once. The batches' lines are made as they are
     submitted, a few per worker ahead, so a study of millions of runs holds only those in flight.
@@ -224,7 +226,7 @@ def run_pending(client, study: Study, runs, journal: Journal, progress: Progress
         lines = [json.dumps({"id": r.id, "case": study.case, "set": r.assignments}) for r in batch]
         # The task loads the function from its by-value pickle first, so a worker runs it
         # without this package (Dask pickles a task's function by reference).
-        task = (operator.call, (cloudpickle.loads, function), lines, native, plant, controller)
+        task = (operator.call, (cloudpickle.loads, function), lines, native, fmus)
         fut = client.get({key: task}, key, sync=False)
         owner[fut.key] = (batch, attempt)
         return fut
@@ -309,12 +311,20 @@ def claim(study: Study, out: pathlib.Path) -> None:
     (out / META).write_text(json.dumps(_meta(study, study.runs), indent=2) + "\n", encoding="utf-8")
 
 
-def preflight(study: Study, run: Run, native: str, plant: str, controller: str) -> None:
+def fmus_of(study: Study, plant: str | pathlib.Path, controller: str | pathlib.Path,
+            actuator: str | pathlib.Path) -> tuple[tuple[str, str], ...]:
+    """The (role, absolute path) of each FMU the study's runs load: the actuator only when its case
+    has an actuator section."""
+    paths = {"plant": plant, "controller": controller, contract.ACTUATOR: actuator}
+    return tuple((role, str(pathlib.Path(paths[role]).resolve())) for role in study.parameters)
+
+
+def preflight(study: Study, run: Run, native: str, fmus: tuple[tuple[str, str], ...]) -> None:
     """Runs one of the study's runs here, before any cluster: a case or value the native master
     cannot set up (an unknown name in the case file, a wrong type) is refused now, in one line."""
     answer = sweep_task.run_lines([json.dumps({"id": run.id, "case": study.case, "set": run.assignments})],
-                                  native, plant, controller)
-    sweep_task.forget(native, plant, controller)  # the workers run the rest
+                                  native, fmus)
+    sweep_task.forget(native, fmus)  # the workers run the rest
     result = _answer(run, answer["rows"][0])
     if result.get("status") == "Invalid":
         raise UsageError(f"{study.path}: run {run.id} cannot be set up: {result.get('message')}")
@@ -323,7 +333,7 @@ def preflight(study: Study, run: Run, native: str, plant: str, controller: str) 
 def run_study(study: Study, out: pathlib.Path, *, scheduler: str | None = None, workers: int | None = None,
               resume: bool = False, batch_size: int | None = None, native: str | pathlib.Path = DEFAULT_NATIVE,
               plant: str | pathlib.Path = DEFAULT_PLANT, controller: str | pathlib.Path = DEFAULT_CONTROLLER,
-              progress: bool = True, report: bool = True) -> dict:
+              actuator: str | pathlib.Path = DEFAULT_ACTUATOR, progress: bool = True, report: bool = True) -> dict:
     """Runs the study's missing runs and writes DIR's tables, summary and plots; returns what
     happened (runs, skipped, timing)."""
     native = pathlib.Path(native).resolve()
@@ -349,7 +359,8 @@ def run_study(study: Study, out: pathlib.Path, *, scheduler: str | None = None, 
         claim(study, out)
         banner()
     else:
-        preflight(study, runs[pending[0]], str(native), str(plant), str(controller))
+        fmus = fmus_of(study, plant, controller, actuator)
+        preflight(study, runs[pending[0]], str(native), fmus)
         client, cluster = connect(scheduler, workers)
         try:
             n_workers = len(client.scheduler_info()["workers"]) or 1
@@ -360,8 +371,7 @@ def run_study(study: Study, out: pathlib.Path, *, scheduler: str | None = None, 
             try:
                 info.update(run_pending(client, study, runs, journal, bar,
                                         batch_size_for(len(pending), n_workers, batch_size),
-                                        str(native), str(pathlib.Path(plant).resolve()),
-                                        str(pathlib.Path(controller).resolve()), ids=pending))
+                                        str(native), fmus, ids=pending))
             finally:
                 if bar:
                     bar.close()
@@ -399,6 +409,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-size", type=int, help="runs per Dask task (default: about 8 tasks per worker, at most 50 runs)")
     ap.add_argument("--plant", default=str(DEFAULT_PLANT), help="plant FMU (default: dist/CompliantMechanism.fmu)")
     ap.add_argument("--controller", default=str(DEFAULT_CONTROLLER), help="controller FMU")
+    ap.add_argument("--actuator", default=str(DEFAULT_ACTUATOR),
+                    help="actuator FMU, for a case with an actuator section (default: dist/ElectromagneticActuator.fmu)")
     ap.add_argument("--native", default=str(DEFAULT_NATIVE), help="the cosim-native binary (default: target/release/cosim-native)")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
     ap.add_argument("--debug", action="store_true", help="a traceback for every error")
@@ -410,10 +422,11 @@ def main(argv: list[str] | None = None) -> int:
         for flag, path in (("--plant", args.plant), ("--controller", args.controller)):
             if not pathlib.Path(path).exists():
                 raise UsageError(f"{flag}: {path} is missing (./build_fmu.sh builds the FMUs into dist/)")
-        study = study_mod.load(args.study, args.plant, args.controller)
+        study = study_mod.load(args.study, args.plant, args.controller, args.actuator)
         info = run_study(study, pathlib.Path(args.out), scheduler=args.scheduler, workers=args.workers,
                          resume=args.resume, batch_size=args.batch_size, native=args.native,
-                         plant=args.plant, controller=args.controller, progress=not args.quiet)
+                         plant=args.plant, controller=args.controller, actuator=args.actuator,
+                         progress=not args.quiet)
     except (StudyError, UsageError) as e:
         if args.debug:
             raise

@@ -23,12 +23,12 @@ import time
 _REGISTRY = "_cosim_sweep_batch_processes"
 
 
-def _process(native: str, plant: str, controller: str) -> subprocess.Popen:
+def _process(native: str, fmus: tuple[tuple[str, str], ...]) -> subprocess.Popen:
     registry = sys.__dict__.setdefault(_REGISTRY, {})
-    key = (threading.get_ident(), native, plant, controller)
+    key = (threading.get_ident(), native, fmus)
     proc = registry.get(key)
     if proc is None or proc.poll() is not None:
-        proc = subprocess.Popen([native, "batch", "--plant", plant, "--controller", controller],
+        proc = subprocess.Popen([native, "batch", *(a for role, path in fmus for a in (f"--{role}", path))],
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True, bufsize=1)
         # Whatever the process says on stderr is read as it comes (a full pipe would stall it);
@@ -44,10 +44,10 @@ def _drain(proc: subprocess.Popen) -> None:
         proc.last_lines.append(line.rstrip("\n"))
 
 
-def forget(native: str, plant: str, controller: str) -> str:
+def forget(native: str, fmus: tuple[tuple[str, str], ...]) -> str:
     """Ends and drops this thread's process; returns the last line it wrote on stderr."""
     registry = sys.__dict__.setdefault(_REGISTRY, {})
-    proc = registry.pop((threading.get_ident(), native, plant, controller), None)
+    proc = registry.pop((threading.get_ident(), native, fmus), None)
     if proc is None:
         return "(no process)"
     proc.kill()
@@ -57,21 +57,23 @@ def forget(native: str, plant: str, controller: str) -> str:
     return lines[-1] if lines else f"exit status {proc.returncode}"
 
 
-def run_batch(lines: list[str], native: str, plant: str, controller: str) -> dict:
+def run_batch(lines: list[str], native: str, fmus: tuple[tuple[str, str], ...]) -> dict:
     """The task: runs the batch on this worker (which may name another binary in COSIM_NATIVE);
     see :func:`run_lines`."""
     native = os.environ.get("COSIM_NATIVE", native)
-    for what, path in (("cosim-native", native), ("plant FMU", plant), ("controller FMU", controller)):
+    for what, path in (("cosim-native", native),) + tuple((f"{role} FMU", path) for role, path in fmus):
         if not os.path.exists(path):
             raise FileNotFoundError(f"{what} not found on worker {socket.gethostname()}: {path}")
-    return run_lines(lines, native, plant, controller)
+    return run_lines(lines, native, fmus)
 
 
-def run_lines(lines: list[str], native: str, plant: str, controller: str) -> dict:
-    """Runs the batch through this thread's `cosim-native batch` process; returns its result
-    lines as text (one per input line, in order), where it ran and how long it took."""
+def run_lines(lines: list[str], native: str, fmus: tuple[tuple[str, str], ...]) -> dict:
+    """Runs the batch through this thread's `cosim-native batch` process, which loads the FMUs of
+    `fmus` ((role, path) pairs: plant, controller and, for a case with an actuator section,
+    actuator); returns its result lines as text (one per input line, in order), where it ran and
+    how long it took."""
     start = time.perf_counter()
-    proc = _process(native, plant, controller)
+    proc = _process(native, fmus)
     rows = []
 
     def send():
@@ -91,7 +93,7 @@ def run_lines(lines: list[str], native: str, plant: str, controller: str) -> dic
                 raise EOFError
             rows.append(answer.rstrip("\n"))  # parsed by the client, once
     except (OSError, EOFError):
-        why = forget(native, plant, controller)
+        why = forget(native, fmus)
         raise RuntimeError(f"cosim-native batch stopped after {len(rows)} of {len(lines)} runs: {why}") from None
     finally:
         writer.join(timeout=60)

@@ -42,6 +42,7 @@ def main() -> int:
 
     native, plant, controller = (str(p) for p in (sweep.DEFAULT_NATIVE, sweep.DEFAULT_PLANT, sweep.DEFAULT_CONTROLLER))
     study = study_mod.load(args.study, plant, controller)
+    fmus = sweep.fmus_of(study, plant, controller, sweep.DEFAULT_ACTUATOR)
     study.samples = args.samples
     runs = study_mod.plan(study)
     n = len(runs)
@@ -63,13 +64,13 @@ def main() -> int:
     def plain_loop() -> float:
         t = time.perf_counter()
         for b in batches:
-            sweep_task.run_batch(b, native, plant, controller)
+            sweep_task.run_batch(b, native, fmus)
         return time.perf_counter() - t
 
     def on_dask(client) -> float:
         with tempfile.TemporaryDirectory() as d:
             journal = sweep.Journal(pathlib.Path(d) / "runs.jsonl")
-            info = sweep.run_pending(client, study, runs, journal, None, args.batch_size, native, plant, controller)
+            info = sweep.run_pending(client, study, runs, journal, None, args.batch_size, native, fmus)
             assert len(journal.read()) == n
         return info["seconds"]
 

@@ -122,9 +122,8 @@ def test_a_coil_parameter_changed_on_the_actuator_only_warns(who, tmp_path):
     assert figure(out, TRUE) > 1.0  # the controller designs each voltage for a delay the coil does not have
     assert warnings == ["warning: the controller's model differs from the actuator: actuator.L_coil = 2e-05 but "
                         "controller.L_coil = 1e-05; actuator.command_delay = 1 (immediate) but "
-                        "controller.command_delay = 2 (one_step) (set both with --set actuator.NAME=VALUE and "
-                        "controller.NAME=VALUE, or declare it in the case: \"mismatch\": [\"L_coil\", "
-                        "\"command_delay\"])"]
+                        "controller.command_delay = 2 (one_step) (set both with --set both.NAME=VALUE, or declare it in "
+                        "the case: \"mismatch\": [\"L_coil\", \"command_delay\"])"]
     # declared: measured, not warned of
     spec = json.loads((CASES / "case1_coil.json").read_text(encoding="utf-8"))
     spec["actuator"]["L_coil"] = 2e-5
@@ -134,6 +133,12 @@ def test_a_coil_parameter_changed_on_the_actuator_only_warns(who, tmp_path):
     case.write_text(json.dumps(spec), encoding="utf-8")
     rc, out, warnings = run(who, case)
     assert (rc, status(out), warnings) == (0, "OK", [])
+    # both. sets the actuator and the controller's model of it: the same figures as the two set alike
+    pair = run(who, CASES / "case1_coil.json", "--set", "actuator.L_coil=2e-5", "--set", "controller.L_coil=2e-5")
+    rc, out, warnings = run(who, CASES / "case1_coil.json", "--set", "both.L_coil=2e-5")
+    assert (rc, status(out), warnings) == (0, "OK", [])
+    assert out.splitlines()[1:] == pair[1].splitlines()[1:]  # the figures (the first line has the wall time)
+    assert figure(out, TRUE) <= 0.01
     # the ideal_force controller ignores the coil parameters: nothing to compare
     rc, out, warnings = run(who, CASES / "case1.json", "--set", "actuator.L_coil=2e-5")
     assert (rc, status(out), warnings) == (0, "OK", [])

@@ -58,9 +58,11 @@ def sweep_cli(*args, timeout=300):
     ({"grid": {"plant.m": [1e-12]}, "sampels": 3}, "unknown key 'sampels' (did you mean 'samples'?"),
     ({"grid": {"plant.mass": [1e-12]}}, "'plant.mass': the plant FMU has no parameter 'mass'"),
     ({"grid": {"controller.kp": [1e11]}}, "did you mean 'controller.Kp'?"),
-    ({"grid": {"shuttle.m": [1e-12]}}, "'shuttle.m': expected plant.NAME, controller.NAME or both.NAME"),
-    ({"grid": {"actuator.L_coil": [1e-5]}}, "(a study varies the plant and the controller; the actuator's "
-                                           "parameters are the case's actuator section)"),
+    ({"grid": {"shuttle.m": [1e-12]}}, "'shuttle.m': expected plant.NAME, controller.NAME, both.NAME or "
+                                       "actuator.NAME"),
+    ({"grid": {"actuator.L_coil": [1e-5]}}, "'actuator.L_coil': the case has no actuator section, so the study "
+                                           "runs no actuator FMU"),
+    ({"grid": {"both.L_coil": [1e-5]}}, "'both.L_coil': the case has no actuator section"),
     ({"grid": {"plant.m": []}}, "grid.plant.m: expected a non-empty list"),
     ({"grid": {"plant.m": ["heavy"]}}, "grid.plant.m: every value must be a finite number"),
     ({"grid": {"plant.m": [1e-12], "both.m": [2e-12]}}, "grid.both.m: plant.m is set by grid.plant.m too"),
@@ -239,22 +241,29 @@ def test_a_row_has_the_figures_of_a_single_cosim_native_run(ci_grid_runs, native
     assert f == pytest.approx(round(r["max_F"] * 1e6, 2), abs=1e-2)
 
 
-def test_a_study_over_a_three_fmu_case_has_the_python_masters_figures(tmp_path, native):
-    """A study over a coil case (an actuator section) runs three FMUs in each batch: its rows'
-    figures are those of the Python master's run with the same settings, to the last bit (the
-    masters exchange the same values in the same calls)."""
+def test_a_study_over_a_three_fmu_case_has_the_python_masters_figures(tmp_path, native, plant_fmu, controller_fmu,
+                                                                       actuator_fmu):
+    """A study over a coil case (an actuator section) runs three FMUs in each batch and varies the
+    actuator too: both.L_coil sets the actuator's coil and the controller's model of it alike,
+    actuator.R_coil the actuator's alone (a one-sided coil parameter, declared as the case's
+    mismatch). Its rows' figures are those of the Python master's run with the same settings, to
+    the last bit (the masters exchange the same values in the same calls)."""
     from cosim.master import run_case
 
     path = write_study(tmp_path, case=str(ROOT / "cases" / "case1_coil.json"),
-                       grid={"controller.Kp": [1.0e11, 1.4212e11]}, stop_time=2.5e-5)
-    rc, _, stderr = sweep_cli(path, "--out", tmp_path / "out", "--workers", 1, "--quiet")
+                       grid={"both.L_coil": [5e-6, 2e-5], "actuator.R_coil": [12.0]}, stop_time=2.5e-5)
+    study = study_mod.load(path, plant_fmu, controller_fmu, actuator_fmu)
+    assert study.case["mismatch"] == ["R_coil"]
+    assert study_mod.plan(study)[1].assignments == {"controller.L_coil": 2e-5, "actuator.L_coil": 2e-5,
+                                                    "actuator.R_coil": 12.0}
+    rc, _, stderr = sweep_cli(path, "--out", tmp_path / "out", "--workers", 1, "--quiet", "--actuator", actuator_fmu)
     assert rc == 0, stderr
     table = pd.read_parquet(tmp_path / "out" / "runs.parquet").set_index("id")
-    assert list(table["status"]) == ["OK", "OK"]
+    assert list(table["status"]) == ["OK", "OK"], table["message"].tolist()
     case = json.loads((ROOT / "cases" / "case1_coil.json").read_text())
     for _, row in table.iterrows():
-        r = run_case(case, overrides={"controller": {"Kp": float(row["controller.Kp"])}, "stop_time": 2.5e-5},
-                     warn=None)
+        r = run_case(case, overrides={"both": {"L_coil": float(row["both.L_coil"])}, "actuator": {"R_coil": 12.0},
+                                      "mismatch": ["R_coil"], "stop_time": 2.5e-5}, warn=None)
         figures = r.figures()
         for name in ("peak_x", "max_e_theta", "peak_F"):
             assert row[name] == figures[name], (name, row[name], figures[name])

@@ -17,7 +17,8 @@
 //!
 //! - `case` is a case file's object (`cases/case2.json`), `set` assignments as `--set` takes
 //!   them (`plant.`, `controller.`, `both.` or `actuator.` then a variable name; `both.` sets the
-//!   value on both FMUs, `actuator.` adds the actuator to a case without one). A case with an
+//!   value on the controller and the plant, or the actuator for a coil parameter; `actuator.`
+//!   adds the actuator to a case without one). A case with an
 //!   actuator section runs three FMUs. `id` is any JSON value and comes back unchanged.
 //! - `figures` are the master contract's (`cosim/contract.json`): every figure by its name
 //!   [SI] and every `expect` alias (`max_e_theta_deg`, `max_sigma`), computed by the code that

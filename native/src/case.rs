@@ -13,7 +13,8 @@ use std::path::Path;
 pub enum Target {
     Plant,
     Controller,
-    /// Both FMUs (the mechanism parameters they share).
+    /// The controller and the model it models: the plant for a mechanism parameter, the
+    /// actuator for a coil parameter (the contract's `mismatch.actuator_parameters`).
     Both,
     /// The actuator (an assignment adds it to a case without one).
     Actuator,
@@ -256,6 +257,17 @@ impl Case {
         let maps = match a.target {
             Target::Plant => vec![&mut self.plant],
             Target::Controller => vec![&mut self.controller],
+            // The controller and the model the name belongs to (the contract's both.NAME).
+            Target::Both
+                if crate::contract::contract()
+                    .actuator_shared_parameters
+                    .contains(&a.name) =>
+            {
+                vec![
+                    &mut self.controller,
+                    self.actuator.get_or_insert_with(Map::new),
+                ]
+            }
             Target::Both => vec![&mut self.plant, &mut self.controller],
             Target::Actuator => vec![self.actuator.get_or_insert_with(Map::new)],
         };
@@ -369,5 +381,11 @@ mod tests {
         assert_eq!(keys, ["r", "l"]);
         assert_eq!(c.controller.keys().collect::<Vec<_>>(), ["profile", "r"]);
         assert_eq!(c.controller["profile"], "case2");
+        assert!(c.actuator.is_none());
+        // a coil parameter: the actuator (added) and the controller, not the plant
+        c.apply(&Assignment::parse("both.L_coil=2e-5").unwrap());
+        assert_eq!(c.actuator.as_ref().unwrap()["L_coil"], 2e-5);
+        assert_eq!(c.controller["L_coil"], 2e-5);
+        assert!(!c.plant.contains_key("L_coil"));
     }
 }

@@ -655,17 +655,12 @@ impl Contract {
             .iter()
             .map(|(n, p, c)| format!("{model}.{n} = {p} but controller.{n} = {c}"))
             .collect();
-        let alike = if model == Role::Plant.name() {
-            "both.NAME=VALUE".to_string()
-        } else {
-            format!("{model}.NAME=VALUE and controller.NAME=VALUE")
-        };
         let names: Vec<String> = differences
             .iter()
             .map(|(n, _, _)| format!("\"{n}\""))
             .collect();
         format!(
-            "the controller's model differs from the {model}: {} (set both with --set {alike}, or declare it in the case: \"{}\": [{}])",
+            "the controller's model differs from the {model}: {} (set both with --set both.NAME=VALUE, or declare it in the case: \"{}\": [{}])",
             parts.join("; "),
             self.mismatch_key,
             names.join(", ")

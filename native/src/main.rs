@@ -26,9 +26,11 @@ options:
   --actuator FMU         actuator FMU, run between controller and plant in a case with an
                          \"actuator\" section (default: dist/ElectromagneticActuator.fmu)
   --set FMU.NAME=VALUE   set a variable by name before initialization; FMU is plant,
-                         controller, both or actuator (which adds the actuator); VALUE is
-                         JSON (2e-7, true, \"text\") or plain text (repeatable), e.g.
-                         --set plant.r=1e-4 --set both.h=1e-6
+                         controller, both or actuator (which adds the actuator); both sets
+                         the controller and the model it models: the plant's mechanism
+                         parameters, the actuator's coil parameters (R_coil, L_coil, K_f,
+                         V_max, command_delay); VALUE is JSON (2e-7, true, \"text\") or
+                         plain text (repeatable), e.g. --set plant.r=1e-4 --set both.h=1e-6
   --profile TEXT         the controller's profile (a preset name or grammar text), the same
                          as --set controller.profile=TEXT
   --step-size H          communication step [s] (default: the case's, else the FMU's)
@@ -47,8 +49,9 @@ options:
 
 The summary's crank error is the plant's, max |theta_ref - plant.theta|, then the controller's
 estimate (its e_theta). A warning (one line on stderr, status Warning) says when the FMUs'
-mechanism parameters differ (set both with both.NAME; a case lists deliberate differences under
-\"mismatch\") or when the step is too large for the controller's law (docs/step_size.md).
+mechanism parameters, or the actuator's and the controller's coil parameters, differ (set both
+with both.NAME; a case lists deliberate differences under \"mismatch\") or when the step is too
+large for the controller's law (docs/step_size.md).
 
 exit status: 0 run completed, 1 a call returned fmi2Discard/fmi2Error, 2 bad usage or input
 (one line on stderr)";
