@@ -52,7 +52,8 @@ REFERENCE_KEYS = ("file", "signals", "rel_tol", "abs_tol", "every")
 #: The variables a bound may name (min_of, max_of): the figures' limits, which both masters read
 #: after initialization.
 LIMITS: tuple[str, ...] = tuple(dict.fromkeys(f.limit_variable for f in contract.FIGURES if f.limit_variable))
-SIGNALS: tuple[str, ...] = tuple(contract.column_names()[1:])
+#: The recorded signals a reference may name (the actuator's in a case with an actuator section).
+SIGNALS: tuple[str, ...] = tuple(f"{role}.{name}" for role in contract.ALL_ROLES for name in contract.OUTPUTS[role])
 
 
 class InputError(Exception):
@@ -301,9 +302,21 @@ def read_case(path: str | pathlib.Path) -> CaseFile:
         spec["name"] = path.stem
     try:
         expectations = parse_expect(spec.get("expect"))
+        _roles_recorded(spec, expectations)
     except InputError as e:
         raise InputError(f"{path}: {e}") from None
     return CaseFile(path, spec, expectations)
+
+
+def _roles_recorded(spec: dict, expectations: list) -> None:
+    """An InputError for a reference signal of an FMU the case does not run (an actuator signal
+    in a case without an actuator section)."""
+    runs = contract.ALL_ROLES if contract.ACTUATOR_CASE_KEY in spec else contract.ROLES
+    for e in expectations:
+        for i, s in enumerate(e.signals if isinstance(e, ReferenceExpectation) else ()):
+            if contract.split(s)[0] not in runs:
+                raise InputError(f"expect.reference.signals[{i}] = {_json(s)}: the case has no "
+                                 f"{contract.ACTUATOR_CASE_KEY} section, so it records no {contract.split(s)[0]} signal")
 
 
 @dataclass

@@ -194,6 +194,36 @@ def test_update_reference_writes_a_signal_the_old_file_lacks(native, plant_fmu, 
         ref.write_bytes((EXPECTED / "case1.csv").read_bytes())
 
 
+def test_a_reference_of_the_actuators_signals_is_written_and_held_alike(native, plant_fmu, controller_fmu,
+                                                                        tmp_path):
+    """A three-FMU case's reference may name the actuator's signals (its coil current and
+    voltage): --update-reference from either master writes the same bytes, and both then hold
+    it; the current scaled by 1 + 1e-6 at one sample fails there in both."""
+    spec = json.loads((CASES / "case1_coil.json").read_text(encoding="utf-8"))
+    spec["stop_time"] = 2e-5
+    spec["expect"] = {"status": "ok", "reference": {"file": "", "signals": ["plant.x", "actuator.i", "actuator.V"],
+                                                    "rel_tol": 1e-9, "abs_tol": 1e-15, "every": 50}}
+    written = {}
+    for who, run in (("native", lambda *a: run_native(native, *a)), ("python", run_python)):
+        spec["name"] = f"coil_{who}"
+        spec["expect"]["reference"]["file"] = str(tmp_path / f"coil_{who}.csv")
+        case = tmp_path / f"coil_{who}.json"
+        case.write_text(json.dumps(spec), encoding="utf-8")
+        fmus = ("--plant", plant_fmu, "--controller", controller_fmu)
+        rc, out, err = run(case, "--update-reference", *fmus)
+        assert rc == 0 and "(21 samples of plant.x, actuator.i, actuator.V)" in out, (who, out, err)
+        written[who] = (tmp_path / f"coil_{who}.csv").read_bytes()
+        rc, out, err = run(case, *fmus)
+        assert rc == 0, (who, out, err)
+    assert written["native"] == written["python"]
+    assert written["native"].splitlines()[0] == b"time [s],plant.x [m],actuator.i [A],actuator.V [V]"
+    corrupt(tmp_path / "coil_native.csv", 10, "actuator.i", 1 + 1e-6)
+    (tmp_path / "coil_python.csv").write_bytes((tmp_path / "coil_native.csv").read_bytes())
+    for who, run in (("native", lambda *a: run_native(native, *a)), ("python", run_python)):
+        rc, out, err = run(tmp_path / f"coil_{who}.json", "--plant", plant_fmu, "--controller", controller_fmu)
+        assert rc == 1 and "actuator.i" in out, (who, out, err)
+
+
 # --------------------------------------------------------------------------------------------
 # Pass, just over a bound, a corrupted reference: both masters, the same verdicts
 # --------------------------------------------------------------------------------------------
@@ -368,6 +398,8 @@ MALFORMED = [
     ({"status": "fine"}, "expect.status: 'fine' is none of ok, warning, discard, error"),
     ({"reference": {"file": "r.csv", "signals": ["plant.y"], "rel_tol": 1e-6}},
      'expect.reference.signals[0] = "plant.y" is not a recorded signal'),
+    ({"reference": {"file": "r.csv", "signals": ["plant.x", "actuator.i"], "rel_tol": 1e-6}},
+     'expect.reference.signals[1] = "actuator.i": the case has no actuator section, so it records no actuator signal'),
     ({"reference": {"file": "r.csv", "signals": ["plant.x"]}}, "expect.reference needs rel_tol and/or abs_tol"),
     ({"reference": {"file": "r.csv", "signals": ["plant.x"], "abs_tol": -1e-12}},
      "expect.reference.abs_tol = -1e-12 is negative"),

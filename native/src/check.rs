@@ -22,7 +22,7 @@
 //! evaluated on the samples it recorded, and their messages say so.
 
 use crate::case::Case;
-use crate::contract::contract;
+use crate::contract::{Role, Signal, contract};
 use crate::logging;
 use crate::master;
 use crate::record::Record;
@@ -223,7 +223,7 @@ impl Vocabulary {
             bounds: texts(expect, "bounds")?,
             targets,
             limits,
-            signals: c.column_names()[1..].to_vec(),
+            signals: c.column_names_of(&Role::ALL)[1..].to_vec(),
             default_every: every as usize,
         })
     }
@@ -540,11 +540,34 @@ pub fn read_case(path: &Path) -> Result<CaseFile, String> {
         .map_or("case".into(), |s| s.to_string_lossy().into_owned());
     let case = Case::from_json(&text, &stem).map_err(at)?;
     let expectations = parse_expect(value.get("expect")).map_err(at)?;
+    roles_recorded(&case, &expectations).map_err(at)?;
     Ok(CaseFile {
         path: path.to_path_buf(),
         case,
         expectations,
     })
+}
+
+/// An error for a reference signal of an FMU the case does not run (an actuator signal in a
+/// case without an actuator section).
+fn roles_recorded(case: &Case, expectations: &[Expectation]) -> Result<(), String> {
+    let c = contract();
+    for e in expectations {
+        let Expectation::Reference(spec) = e else {
+            continue;
+        };
+        for (i, s) in spec.signals.iter().enumerate() {
+            let role = Signal::parse(s)?.role;
+            if !case.roles().contains(&role) {
+                return Err(format!(
+                    "expect.reference.signals[{i}] = \"{s}\": the case has no {} section, so it records no {} signal",
+                    c.actuator_case_key,
+                    role.name()
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A reference: its time column and one column per signal of the expectation.
