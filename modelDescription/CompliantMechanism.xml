@@ -2,7 +2,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="CompliantMechanism"
-  guid="{791095df-9081-4dc1-9a6d-4f146540e579}"
+  guid="{551cc4e7-d8d8-5fdf-0ec3-738d12301e44}"
   description="MEMS compliant folded-beam (double parallel arm) suspension with exact elastica stiffness, lumped mass-damper shuttle and slider-crank output (Tekes, Sonmez, Guvenc, Mech. Mach. Theory 45 (2010))"
   generationTool="compliant_fmu (Rust)"
   version="0.1.0"

@@ -2,7 +2,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="ElectromagneticActuator"
-  guid="{584164c9-a791-46a9-9802-2195fdf1277e}"
+  guid="{8b700551-84f9-e762-b88e-693d60e5c98f}"
   description="Moving-coil (Lorentz) actuator for the compliant mechanism's shuttle: V = R i + L di/dt + K_f v, F = K_f i, supply limits +-V_max; driven by a voltage command or by a current amplifier"
   generationTool="compliant_fmu (Rust)"
   version="0.1.0"

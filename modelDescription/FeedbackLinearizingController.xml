@@ -2,7 +2,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="FeedbackLinearizingController"
-  guid="{a701aef6-4639-41c2-8dfa-3a22aa3c91b3}"
+  guid="{05f53fba-51ac-a1ec-18f8-9c2250f16e1f}"
   description="State feedback linearization of the compliant folded-beam mechanism with PD(+I) tracking of rotational dwell motions of its slider-crank (Tekes, Sonmez, Guvenc, Mech. Mach. Theory 45 (2010))"
   generationTool="compliant_fmu (Rust)"
   version="0.1.0"

@@ -11,7 +11,7 @@
 //!   instance, which is then freed, restores into an instance created later, and into one in
 //!   another process, and both continue bit for bit as the original did.
 //! - The seed corpus of the state fuzzer (`fuzz/corpus/state/`) still decodes; regenerate it with
-//!   `REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed`.
+//!   `REGENERATE_FUZZ_SEEDS=1 cargo test --release -p fmu_tests --test schema fuzz_seed`.
 
 mod common;
 
@@ -809,7 +809,7 @@ fn fuzz_seed_states_decode() {
         assert!(
             decoded.is_ok(),
             "{} no longer decodes ({decoded:?}): regenerate the seeds with \
-             REGENERATE_FUZZ_SEEDS=1 cargo test --release --test schema fuzz_seed",
+             REGENERATE_FUZZ_SEEDS=1 cargo test --release -p fmu_tests --test schema fuzz_seed",
             path.display()
         );
         n += 1;

@@ -184,6 +184,52 @@ fn continuous() -> String {
     "continuous".into()
 }
 
+/// The GUID a model description must carry: the fingerprint of its content, so that any change
+/// of the file gives the FMU a new GUID (FMI 2.0 section 2.2.1: the guid lets a master check that
+/// the XML and the binary belong together, and tools key cached descriptions on it). It is the
+/// 128-bit FNV-1a hash of the file's text with CRLF read as LF and the `guid` attribute's value
+/// left empty (`guid=""`), written as `{8-4-4-4-12}` hex digits.
+pub fn fingerprint(xml: &str) -> String {
+    let text = xml.replace("\r\n", "\n");
+    let blanked = match text.find("guid=\"") {
+        Some(at) => {
+            let value = at + "guid=\"".len();
+            let end = text[value..].find('"').map_or(text.len(), |n| value + n);
+            format!("{}{}", &text[..value], &text[end..])
+        }
+        None => text,
+    };
+    const OFFSET: u128 = 0x6c62272e07bb014262b821756295c58d;
+    const PRIME: u128 = 0x0000000001000000000000000000013b;
+    let h = blanked
+        .bytes()
+        .fold(OFFSET, |h, b| (h ^ u128::from(b)).wrapping_mul(PRIME));
+    let hex = format!("{h:032x}");
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &hex[..8],
+        &hex[8..12],
+        &hex[12..16],
+        &hex[16..20],
+        &hex[20..]
+    )
+}
+
+/// An error naming the file and the GUID to write unless the model description's `guid` is
+/// its [`fingerprint`].
+pub fn check_guid(xml: &str, origin: &str) -> Result<(), String> {
+    let md: ModelDescription =
+        serde_xml_rs::from_str(xml).map_err(|e| format!("{origin}: cannot parse: {e}"))?;
+    let want = fingerprint(xml);
+    if md.guid == want {
+        return Ok(());
+    }
+    Err(format!(
+        "{origin}: guid \"{}\" is not the fingerprint of the file's content (it changed): set guid=\"{want}\"",
+        md.guid
+    ))
+}
+
 /// The Rust identifier of a variable name: each character that cannot be in one becomes `_`,
 /// trailing `_` are dropped (`der(x)` → `der_x`).
 fn ident(name: &str) -> String {
@@ -315,6 +361,7 @@ impl Generator {
         println!("cargo:rerun-if-changed={xml_path}");
         let xml = std::fs::read_to_string(xml_path)
             .unwrap_or_else(|e| panic!("cannot read {xml_path}: {e}"));
+        check_guid(&xml, xml_path).unwrap_or_else(|e| panic!("{e}"));
         let code = self
             .generate(&xml, xml_path)
             .unwrap_or_else(|e| panic!("{e}"));
@@ -984,6 +1031,28 @@ mod tests {
     <ScalarVariable name="text" valueReference="5" causality="parameter" variability="fixed"><String start="a b"/></ScalarVariable>
   </ModelVariables>
 </fmiModelDescription>"#;
+
+    #[test]
+    fn the_guid_is_the_fingerprint_of_the_rest_of_the_file() {
+        let e = check_guid(XML, "m.xml").unwrap_err();
+        let want = fingerprint(XML);
+        assert_eq!(
+            e,
+            format!(
+                "m.xml: guid \"{{g}}\" is not the fingerprint of the file's content (it changed): set guid=\"{want}\""
+            )
+        );
+        let fixed = XML.replace("guid=\"{g}\"", &format!("guid=\"{want}\""));
+        assert_eq!(check_guid(&fixed, "m.xml"), Ok(()));
+        // the guid's own value, and CRLF line ends, do not enter it; any other byte does
+        assert_eq!(fingerprint(&fixed), want);
+        assert_eq!(fingerprint(&fixed.replace('\n', "\r\n")), want);
+        let edited = fixed.replace("start=\"2.5\"", "start=\"2.6\"");
+        assert_ne!(fingerprint(&edited), want);
+        assert!(check_guid(&edited, "m.xml").is_err());
+        assert_eq!(want.len(), 38);
+        assert!(want.starts_with('{') && want.ends_with('}'));
+    }
 
     #[test]
     fn typed_items_follow_the_xml() {
