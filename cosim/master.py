@@ -35,6 +35,7 @@ import argparse
 import atexit
 import copy
 import ctypes
+import itertools
 import json
 import math
 import pathlib
@@ -42,6 +43,7 @@ import shutil
 import sys
 import tempfile
 import time
+import weakref
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping
 
@@ -133,26 +135,47 @@ class LogRecord:
         return f"[{self.instance}] {self.label} ({self.category}): {self.message}"
 
 
+#: Where each instance's log lines go: (sink, echo) by the componentEnvironment its callbacks
+#: carry, for as long as those callbacks live.
+_SINKS: dict[int, tuple[list[LogRecord], bool]] = {}
+_ENVIRONMENTS = itertools.count(1)
+
+
+def _dispatch(env, instance, status, category, message):  # the C signature, formatted by the proxy
+    entry = _SINKS.get(env or 0)
+    if entry is None:
+        return  # an instance whose callbacks are gone, or one this module did not make
+    sink, echo = entry
+    rec = LogRecord(
+        instance=(instance or b"").decode("utf-8", "replace"),
+        status=int(status),
+        category=(category or b"").decode("utf-8", "replace"),
+        message=(message or b"").decode("utf-8", "replace"),
+    )
+    sink.append(rec)
+    if echo:
+        print(rec, file=sys.stderr)
+
+
+#: The one logger every instance's callbacks name, alive as long as the process. fmpy's native
+#: proxy keeps the last logger it was given in one process-wide pointer and calls it for every
+#: instance that logs; a logger per instance would leave that pointer on a freed one once its
+#: run is over, and the next line any other instance logs would crash the process.
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+
+
 def make_callbacks(sink: list[LogRecord], echo: bool = False) -> fmi2CallbackFunctions:
     """fmi2CallbackFunctions whose logger appends every message to `sink` (and prints it when
-    `echo`). fmpy's native proxy formats the variadic message before it reaches Python. The
-    returned structure holds the Python callbacks: keep it alive as long as the instance."""
-
-    def log(env, instance, status, category, message):  # noqa: ARG001 (C signature)
-        rec = LogRecord(
-            instance=(instance or b"").decode("utf-8", "replace"),
-            status=int(status),
-            category=(category or b"").decode("utf-8", "replace"),
-            message=(message or b"").decode("utf-8", "replace"),
-        )
-        sink.append(rec)
-        if echo:
-            print(rec, file=sys.stderr)
-
+    `echo`). fmpy's native proxy formats the variadic message before it reaches Python. Keep the
+    returned structure as long as the instance: its lines reach `sink` while it lives."""
+    env = next(_ENVIRONMENTS)
+    _SINKS[env] = (sink, echo)
     callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(log)
+    callbacks.logger = _LOGGER
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    callbacks.componentEnvironment = ctypes.c_void_p(env)
+    weakref.finalize(callbacks, _SINKS.pop, env, None)
     try:
         from fmpy.logging import addLoggerProxy
 

@@ -10,6 +10,7 @@ without) and analytic references generated here.
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 import re
 import subprocess
@@ -381,3 +382,29 @@ def test_main_job(tmp_path, plant_fmu, controller_fmu):
         between = float(cells[main_job.BETWEEN])
         assert points < between <= 0.01, (case, points, between)
     assert (tmp_path / "sample_rates.png").stat().st_size > 10_000
+
+
+def test_an_instance_kept_after_runs_still_logs_to_its_own_sink(tmp_path):
+    """fmpy's native logger proxy keeps one process-wide pointer to the last logger it was given.
+    An instance a user keeps while run_case starts and frees its own must still log afterwards,
+    to its own sink: before the masters' one process-wide logger this crashed the interpreter
+    (SIGSEGV) at the kept instance's next line. In a subprocess, so a crash fails this test only."""
+    script = tmp_path / "kept.py"
+    script.write_text(
+        "import gc\n"
+        "from cosim.master import PLANT_FMU, Slave, run_case\n"
+        "kept = Slave(PLANT_FMU, 'kept')\n"
+        "for _ in range(3):\n"
+        "    run_case('cases/case1.json', stop_time=1e-6, warn=None)\n"
+        "gc.collect()\n"
+        "junk = [bytearray(64) for _ in range(100000)]  # reuse what the runs freed\n"
+        "try:\n"
+        "    kept.set('m', float('nan'))\n"
+        "except Exception:\n"
+        "    pass\n"
+        "print([(r.instance, r.message) for r in kept.log])\n", encoding="utf-8")
+    done = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 0, (done.returncode, done.stderr[-2000:])
+    assert done.stdout.strip() == ("[('kept', \"fmi2SetReal: 'm' = NaN refused: not a finite number; it keeps "
+                                   "its value\")]"), done.stdout
