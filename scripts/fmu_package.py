@@ -2,7 +2,9 @@
 
   pack   a modelDescription.xml and one binary per platform -> <modelIdentifier>.fmu
   merge  FMUs of one model built on several machines (linux64, win64, darwin64 ...) -> one FMU
-         with all their binaries; refused unless every modelDescription.xml is byte-identical
+         with all their binaries; refused unless every modelDescription.xml is byte-identical;
+         documentation/ is the first input's that has one (each build's plot and reference
+         results may differ in libm's last bits)
 
 Usage:
   python scripts/fmu_package.py pack --model-description modelDescription/M.xml \\
@@ -28,6 +30,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 
 MODEL_DESCRIPTION = "modelDescription.xml"
+DOCUMENTATION = "documentation/"
 # The platform folders FMI 2.0 defines and the extension of a binary in each.
 PLATFORMS = {
     "linux32": ".so",
@@ -138,8 +141,8 @@ def document(fmu: pathlib.Path, files: dict[str, bytes]) -> pathlib.Path:
             raise PackagingError(f"document: {name!r} is not a plain file name")
     if "index.html" not in files:
         raise PackagingError("document: documentation/ needs index.html, its entry point (FMI 2.0 section 2.3)")
-    entries = {n: b for n, b in read_fmu(fmu).items() if not n.startswith("documentation/")}
-    entries.update({f"documentation/{name}": data for name, data in files.items()})
+    entries = {n: b for n, b in read_fmu(fmu).items() if not n.startswith(DOCUMENTATION)}
+    entries.update({f"{DOCUMENTATION}{name}": data for name, data in files.items()})
     _check_complete(entries, str(fmu))
     _write(entries, fmu)
     return fmu
@@ -170,7 +173,10 @@ def _first_difference(a: bytes, b: bytes) -> str:
 
 
 def merge(inputs: list[pathlib.Path], out: pathlib.Path) -> pathlib.Path:
-    """One FMU with the binaries of all inputs; `out` may be one of them."""
+    """One FMU with the binaries of all inputs; `out` may be one of them. Its documentation/
+    folder is taken whole from the first input that has one: each platform's build writes its
+    own plot and reference results, which may differ in the last bits (libm), and one FMU
+    documents one run."""
     if len(inputs) < 2:
         raise PackagingError("merge: give at least two FMUs")
     archives = [(path, read_fmu(path)) for path in inputs]
@@ -185,9 +191,13 @@ def merge(inputs: list[pathlib.Path], out: pathlib.Path) -> pathlib.Path:
             )
     merged: dict[str, bytes] = {}
     source: dict[str, pathlib.Path] = {}
-    for path, entries in archives:
+    documented = next((i for i, (_, entries) in enumerate(archives)
+                       if any(n.startswith(DOCUMENTATION) for n in entries)), None)
+    for i, (path, entries) in enumerate(archives):
         _check_complete(entries, str(path))
         for name, data in entries.items():
+            if name.startswith(DOCUMENTATION) and i != documented:
+                continue
             if name in merged and merged[name] != data:
                 raise PackagingError(
                     f"refusing to merge: {source[name]} and {path} both hold {name}, with different "

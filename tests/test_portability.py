@@ -253,6 +253,25 @@ def test_merge_output_is_reproducible_and_independent_of_input_order(plant_fmu, 
     assert one.read_bytes() == two.read_bytes()
 
 
+def test_merge_takes_the_documentation_of_the_first_input_that_has_one(plant_fmu, tmp_path):
+    """Each platform's build documents its own run (a plot, reference results that may differ in
+    libm's last bits): the merge takes documentation/ whole from the first input that has one."""
+    win = _fake_platform_fmu(tmp_path, "CompliantMechanism", _xml(plant_fmu), "win64", b"MZ")
+    fmu_package.document(win, {"index.html": b"<p>the win64 build</p>", "other.png": b"\x89PNG"})
+    with zipfile.ZipFile(plant_fmu) as z:
+        linux_docs = {n: z.read(n) for n in z.namelist() if n.startswith("documentation/")}
+    assert "documentation/index.html" in linux_docs
+    for first, second, docs in ((plant_fmu, win, linux_docs),
+                                (win, plant_fmu, {"documentation/index.html": b"<p>the win64 build</p>",
+                                                  "documentation/other.png": b"\x89PNG"})):
+        merged = tmp_path / "merged.fmu"
+        done = _merge("-o", merged, first, second)
+        assert done.returncode == 0, done.stderr
+        with zipfile.ZipFile(merged) as z:
+            assert {n: z.read(n) for n in z.namelist() if n.startswith("documentation/")} == docs
+        assert sorted(supported_platforms(str(merged))) == ["linux64", "win64"]
+
+
 def test_merge_into_one_of_its_inputs(plant_fmu, tmp_path):
     own = tmp_path / "CompliantMechanism.fmu"
     shutil.copy(plant_fmu, own)
