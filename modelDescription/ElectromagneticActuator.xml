@@ -2,12 +2,22 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="ElectromagneticActuator"
-  guid="{8b700551-84f9-e762-b88e-693d60e5c98f}"
+  guid="{4211ffd8-4861-902a-2ec0-8444461efffe}"
   description="Moving-coil (Lorentz) actuator for the compliant mechanism's shuttle: V = R i + L di/dt + K_f v, F = K_f i, supply limits +-V_max; driven by a voltage command or by a current amplifier"
   generationTool="compliant_fmu (Rust)"
   version="0.1.0"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
+
+  <ModelExchange
+    modelIdentifier="ElectromagneticActuator"
+    needsExecutionTool="false"
+    completedIntegratorStepNotNeeded="true"
+    canBeInstantiatedOnlyOncePerProcess="false"
+    canNotUseMemoryManagementFunctions="true"
+    canGetAndSetFMUstate="true"
+    canSerializeFMUstate="true"
+    providesDirectionalDerivative="false"/>
 
   <CoSimulation
     modelIdentifier="ElectromagneticActuator"
@@ -32,6 +42,7 @@
     <Unit name="H"><BaseUnit kg="1" m="2" s="-2" A="-2"/><DisplayUnit name="µH" factor="1e6"/></Unit>
     <Unit name="N/A"><BaseUnit kg="1" m="1" s="-2" A="-1"/></Unit>
     <Unit name="Hz"><BaseUnit s="-1"/><DisplayUnit name="MHz" factor="1e-6"/></Unit>
+    <Unit name="A/s"><BaseUnit A="1" s="-1"/></Unit>
   </UnitDefinitions>
 
   <TypeDefinitions>
@@ -67,7 +78,7 @@
       <Real unit="m/s" start="0"/></ScalarVariable>
     <!-- 4 --> <ScalarVariable name="F" valueReference="30" causality="output" variability="continuous" initial="calculated" description="force on the shuttle, K_f i (for the plant's input F); depends on no input directly: the current is a state; its first two time derivatives (fmi2GetRealOutputDerivatives) are those over the next step: of the inputs as set (command_delay = immediate), or of the command set at the previous point and v as set (one_step)">
       <Real unit="N" displayUnit="µN"/></ScalarVariable>
-    <!-- 5 --> <ScalarVariable name="i" valueReference="31" causality="output" variability="continuous" initial="calculated" description="coil current (the state)">
+    <!-- 5 --> <ScalarVariable name="i" valueReference="31" causality="output" variability="continuous" initial="calculated" description="coil current (the state; in Model Exchange the continuous state, starting at i0)">
       <Real unit="A" displayUnit="mA"/></ScalarVariable>
     <!-- 6 --> <ScalarVariable name="V" valueReference="32" causality="output" variability="continuous" initial="calculated" description="voltage applied to the coil at this point, after the supply limits">
       <Real unit="V"/></ScalarVariable>
@@ -93,6 +104,8 @@
       <Enumeration declaredType="CommandDelay" start="1"/></ScalarVariable>
     <!-- 17 --> <ScalarVariable name="command_delay_int" valueReference="19" causality="parameter" variability="fixed" initial="exact" description="command_delay as an Integer, for masters that cannot set an Enumeration (Ecos): the same value, 1 immediate, 2 one_step; setting either sets both">
       <Integer start="1" min="1" max="2"/></ScalarVariable>
+    <!-- 18 --> <ScalarVariable name="der(i)" valueReference="34" causality="local" variability="continuous" initial="calculated" description="state derivative di/dt = (V - R_coil i - K_f v) / L_coil, V the applied voltage (Model Exchange: the commands act at once, whatever command_delay says, and V_cmd, F_cmd and v are continuous inputs)">
+      <Real unit="A/s" derivative="5"/></ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -102,11 +115,15 @@
       <Unknown index="6" dependencies="1 2 3"/>
       <Unknown index="7" dependencies="1 2 3"/>
     </Outputs>
+    <Derivatives>
+      <Unknown index="18" dependencies="1 2 3 5"/>
+    </Derivatives>
     <InitialUnknowns>
       <Unknown index="4" dependencies="10 13"/>
       <Unknown index="5" dependencies="13"/>
       <Unknown index="6" dependencies="1 2 3 8 9 10 11 12 13 14 15 16 17"/>
       <Unknown index="7" dependencies="1 2 3 8 9 10 11 12 13 14 15 16 17"/>
+      <Unknown index="18" dependencies="1 2 3 8 9 10 11 12 13 14 15"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -5,7 +5,9 @@ stiffness model) and on case1's force history replayed as an input, to 1e-8 of t
 Model Exchange state machine is the standard's (FMI 2.0.x section 3.2.3, written out below
 independently of fmi2/slave/src/state.rs); the derivatives are refused with fmi2Discard beyond
 the stiffness model's range; FMU states round-trip through the Model Exchange life cycle; the
-controller, Co-Simulation only, refuses to be instantiated for Model Exchange.
+controller, Co-Simulation only, refuses to be instantiated for Model Exchange. The actuator is a
+Model Exchange FMU too (the coil current its state): CVode agrees with its exact Co-Simulation
+step to 1e-9 in every drive, and its state derivative and FMU states are checked.
 
 The harness and its fixtures are tests/fmi2_harness.py.
 
@@ -500,3 +502,84 @@ def test_model_exchange_instances_and_co_simulation_instances_coexist(plant_both
     n = a.mark()
     refused(a, a.call("fmi2GetStatus", fmi2DoStepStatus, ctypes.byref(fmi2Status())), n,
             "fmi2GetStatus: not allowed in state continuousTimeMode")
+
+
+# ------------------------------------------------------------------------------------------------
+# 7. The actuator as a Model Exchange FMU
+# ------------------------------------------------------------------------------------------------
+
+R_COIL, TAU, K_F = 10.0, 1e-6, 0.01  # the actuator's defaults (L/R = 1 us)
+
+
+def test_the_actuator_offers_model_exchange_with_the_current_as_its_state(actuator_fmu, actuator_md):
+    assert validate_fmu(actuator_fmu) == []
+    assert actuator_md.modelExchange.modelIdentifier == actuator_md.coSimulation.modelIdentifier
+    assert actuator_md.numberOfEventIndicators == 0
+    ders = [(u.variable.name, u.variable.derivative.name) for u in actuator_md.derivatives]
+    assert ders == [("der(i)", "i")]
+    deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in actuator_md.derivatives}
+    assert deps == {"der(i)": ["F_cmd", "V_cmd", "i", "v"]}
+    # the force and the current still depend on no input: no algebraic loop in Model Exchange either
+    outputs = {u.variable.name: [d.name for d in u.dependencies] for u in actuator_md.outputs}
+    assert outputs["F"] == outputs["i"] == []
+
+
+def _actuator_inputs(v_cmd=0.0, f_cmd=0.0, v=0.0):
+    return np.array([(0.0, v_cmd, f_cmd, v), (1e-5, v_cmd, f_cmd, v)],
+                    dtype=[("time", float), ("V_cmd", float), ("F_cmd", float), ("v", float)])
+
+
+@pytest.mark.parametrize("start, inputs, i_end", [
+    ({"drive": 2}, _actuator_inputs(v_cmd=1.0), 1.0 / R_COIL),
+    ({"drive": 2}, _actuator_inputs(v_cmd=1.0, v=20.0), (1.0 - K_F * 20.0) / R_COIL),  # back-EMF
+    ({"drive": 2, "V_max": 0.5}, _actuator_inputs(v_cmd=1.0), 0.5 / R_COIL),  # the supply's limit
+    ({"drive": 1}, _actuator_inputs(f_cmd=1e-3), 1e-3 / K_F),  # the current amplifier
+    ({"drive": 1, "V_max": 2.0}, _actuator_inputs(f_cmd=1e-3, v=5.0), 1e-3 / K_F),  # amplifier, saturated
+], ids=["voltage", "back-emf", "clamped", "amplifier", "amplifier-saturated"])
+def test_the_actuators_model_exchange_agrees_with_its_exact_co_simulation(actuator_fmu, start, inputs, i_end):
+    """CVode on the coil's equation against the Co-Simulation step, which is exact (piecewise
+    exponentials, the switch at the supply limit in closed form): 1e-9 of the final current at
+    rtol 1e-12, whatever the drive. A voltage step's current is the first-order response
+    (V - K_f v)/R (1 - exp(-t/tau)); command_delay counts communication points, of which Model
+    Exchange has none: one_step gives the same motion there."""
+    kw = dict(stop_time=8e-6, output_interval=2e-8, input=inputs, output=["i", "F", "V"])
+    cs = simulate_fmu(actuator_fmu, fmi_type="CoSimulation", start_values=start, **kw)
+    me = simulate_fmu(actuator_fmu, fmi_type="ModelExchange", solver="CVode", relative_tolerance=ME_TOLERANCE,
+                      start_values=start, **kw)
+    assert np.array_equal(me["time"], cs["time"])
+    for name in ("i", "F", "V"):
+        assert np.max(np.abs(me[name] - cs[name])) <= 1e-9 * np.max(np.abs(cs[name])), name
+    assert cs["i"][-1] == pytest.approx(i_end, rel=1e-3)
+    if start == {"drive": 2}:
+        v = inputs["v"][0]
+        exact = (1.0 - K_F * v) / R_COIL * (1.0 - np.exp(-cs["time"] / TAU))
+        assert np.max(np.abs(cs["i"] - exact)) <= 1e-13
+    delayed = simulate_fmu(actuator_fmu, fmi_type="ModelExchange", solver="CVode",
+                           relative_tolerance=ME_TOLERANCE, start_values={**start, "command_delay": 2}, **kw)
+    assert np.array_equal(delayed["i"], me["i"])
+
+
+@pytest.fixture(scope="module")
+def actuator_both(actuator_fmu, tmp_path_factory) -> Library:
+    return both(actuator_fmu, tmp_path_factory, "me_actuator")
+
+
+def test_the_actuators_state_derivative_and_fmu_state_in_model_exchange(actuator_both, make):
+    inst = make(actuator_both, "coil", fmu_type=fmi2ModelExchange)
+    to_continuous_time(inst, {"drive": 2, "i0": 0.02})
+    assert states(inst, 1)[1].tolist() == [0.02]
+    assert inst.set("V_cmd", 1.0) == fmi2OK and inst.set("v", 3.0) == fmi2OK
+    assert set_states(inst, [0.05]) == fmi2OK
+    status, dx = derivatives(inst, 1)
+    assert status == fmi2OK and dx[0] == pytest.approx((1.0 - R_COIL * 0.05 - K_F * 3.0) / 1e-5, rel=1e-14)
+    nominal = (fmi2Real * 1)()
+    assert inst.call("fmi2GetNominalsOfContinuousStates", nominal, 1) == fmi2OK and nominal[0] == 1.0  # V_max / R
+    saved = inst.get_state()
+    assert set_states(inst, [-0.3]) == fmi2OK and inst.set("V_cmd", -2.0) == fmi2OK
+    assert inst.set_state(saved) == fmi2OK
+    assert states(inst, 1)[1].tolist() == [0.05] and derivatives(inst, 1)[1].tolist() == dx.tolist()
+    # a Co-Simulation instance of the same binary refuses the Model Exchange functions
+    cs = make(actuator_both, "cs")
+    cs.initialize()
+    n = cs.mark()
+    refused(cs, derivatives(cs, 1)[0], n, "fmi2GetDerivatives")

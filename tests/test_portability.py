@@ -149,12 +149,12 @@ def test_exports_exactly_the_fmi2_functions_the_xml_promises(binary):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_each_xml_promises_the_interfaces_its_model_offers(model):
-    """The plant is Co-Simulation and Model Exchange, the controller and the actuator
+    """The plant and the actuator are Co-Simulation and Model Exchange, the controller
     Co-Simulation alone."""
     xml = ROOT / "modelDescription" / f"{model}.xml"
     offered = {"CompliantMechanism": ["co-simulation", "model-exchange"],
                "FeedbackLinearizingController": ["co-simulation"],
-               "ElectromagneticActuator": ["co-simulation"]}[model]
+               "ElectromagneticActuator": ["co-simulation", "model-exchange"]}[model]
     assert fmi2_exports.interfaces(xml) == offered
 
 

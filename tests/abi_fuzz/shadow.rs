@@ -43,6 +43,8 @@ pub struct Side {
     pub guid: CString,
     pub vars: &'static [Variable],
     pub categories: &'static [&'static str],
+    /// Whether its model description offers Model Exchange too.
+    pub model_exchange: bool,
     pub validate: fn(&[u8]) -> Result<(), ModelError>,
     pub insts: Vec<Inst>,
     pub snaps: Vec<Snap>,
@@ -65,6 +67,7 @@ impl Side {
             guid: CString::new(M::GUID).expect("GUID"),
             vars: M::VARIABLES,
             categories: M::LOG_CATEGORIES,
+            model_exchange: M::MODEL_EXCHANGE,
             validate: Instance::<M>::validate_state,
             insts: Vec::new(),
             snaps: Vec::new(),

@@ -99,8 +99,12 @@ impl Actuator {
 
     /// The drive over the step from the current point, as the inputs and parameters hold it now.
     fn drive(&self) -> Drive {
+        self.drive_by(self.commands())
+    }
+
+    /// The drive of the commands (V_cmd, F_cmd) under the parameters.
+    fn drive_by(&self, [v_cmd, f_cmd]: [f64; 2]) -> Drive {
         let p = &self.state.parameters;
-        let [v_cmd, f_cmd] = self.commands();
         match p.drive {
             DriveParameter::Voltage => Drive::Voltage { v_cmd },
             DriveParameter::CurrentAmplifier => Drive::CurrentAmplifier {
@@ -268,6 +272,42 @@ impl Model for Actuator {
             None
         };
         Ok(Actuator { state: s, coil })
+    }
+
+    // Model Exchange: the current is the one continuous state; the commands act at once (there
+    // are no communication points for command_delay to count) and V_cmd, F_cmd and v are the
+    // values the master set last.
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x[0] = self.state.i;
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), ModelError> {
+        self.state.i = x[0];
+        Ok(())
+    }
+
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), ModelError> {
+        let coil = self.coil()?;
+        let inputs = &self.state.inputs;
+        let drive = self.drive_by([inputs.V_cmd, inputs.F_cmd]);
+        let (i, v) = (self.state.i, inputs.v);
+        let di = coil.slope(drive, i, v);
+        if !di.is_finite() {
+            return Err(ModelError(format!(
+                "der(i) = (V - R_coil i - K_f v) / L_coil overflows at i = {i:e} A, v = {v:e} m/s"
+            )));
+        }
+        dx[0] = di;
+        Ok(())
+    }
+
+    /// The largest steady current the supply can drive, V_max / R_coil (1 A by default): the
+    /// scale of i.
+    fn nominals(&self, nominals: &mut [f64]) {
+        let p = &self.state.parameters;
+        let n = p.V_max / p.R_coil;
+        nominals[0] = if n.is_finite() && n > 0.0 { n } else { 1.0 };
     }
 
     fn do_step(

@@ -68,11 +68,12 @@ impl Fuzzer {
         let elapsed = t0.elapsed();
         let status = if c.is_null() { ERROR } else { OK };
         self.after(k, F::Instantiate, status, elapsed, what);
-        // The plant offers Model Exchange too: an instance of that type is valid, but the
-        // fuzzer drives Co-Simulation instances (the Model Exchange life cycle is
-        // tests/test_model_exchange.py's), so it is freed at once.
+        // The plant and the actuator offer Model Exchange too: an instance of that type is
+        // valid, but the fuzzer drives Co-Simulation instances (the Model Exchange life cycle is
+        // tests/test_model_exchange.py's and model_exchange.rs's), so it is freed at once.
         let model_exchange = kind == fmi2::fmi2Type_fmi2ModelExchange;
-        if model_exchange && k == 0 && !c.is_null() {
+        let offers = self.sides[k].model_exchange;
+        if model_exchange && offers && !c.is_null() {
             let plausible = name_p == name.as_ptr() && guid_p == self.sides[k].guid.as_ptr();
             if !plausible {
                 self.violation(format!("fmi2Instantiate accepted an instance with {how}"));
@@ -81,8 +82,11 @@ impl Fuzzer {
             unsafe { self.sides[k].lib.fmi2FreeInstance(c) };
             return;
         }
-        if model_exchange && k == 0 {
-            self.violation("fmi2Instantiate refused fmi2ModelExchange for the plant".into());
+        if model_exchange && offers {
+            let label = self.sides[k].label;
+            self.violation(format!(
+                "fmi2Instantiate refused fmi2ModelExchange for the {label}"
+            ));
         }
         if valid && c.is_null() {
             self.violation("fmi2Instantiate returned NULL for valid arguments".into());

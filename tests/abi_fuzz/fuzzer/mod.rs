@@ -257,8 +257,8 @@ impl Fuzzer {
             | F::GetEventIndicators
             | F::GetContinuousStates
             | F::GetNominalsOfContinuousStates => {
-                // A Co-Simulation-only FMU (the controller and the actuator) does not export them.
-                if k == 0 {
+                // A Co-Simulation-only FMU (the controller) does not export them.
+                if self.sides[k].model_exchange {
                     self.model_exchange(k, i, f)
                 }
             }

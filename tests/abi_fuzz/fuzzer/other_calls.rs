@@ -255,9 +255,9 @@ impl Fuzzer {
     /// Every function with a NULL instance: fmi2Error (or nothing for fmi2FreeInstance).
     pub(super) fn null_instance(&mut self, k: usize) {
         let f = *self.rng.pick(&FUNCS);
-        // A Co-Simulation-only FMU (the controller and the actuator, sides 1 and 2) does not
-        // export the Model Exchange functions.
-        if f.call().is_none() || (k != 0 && f.model_exchange()) {
+        // A Co-Simulation-only FMU (the controller) does not export the Model Exchange
+        // functions.
+        if f.call().is_none() || (!self.sides[k].model_exchange && f.model_exchange()) {
             return;
         }
         let c: fmi2Component = null_mut();
