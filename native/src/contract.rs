@@ -323,6 +323,8 @@ impl Contract {
             let time = object(root, "time")?;
             let experiment = object(root, "experiment")?;
             let dead = object(root, "dead_centres")?;
+            let mismatch = object(root, "mismatch")?;
+            let design = object(mismatch, "actuator_design")?;
             let figures = field(root, "figures")?
                 .as_array()
                 .ok_or("'figures' is not a list")?
@@ -351,24 +353,12 @@ impl Contract {
                 dead_centre_margin_deg: number(dead, "margin_deg")?,
                 figures,
                 case_keys: texts(root, "case_keys")?,
-                shared_parameters: texts(object(root, "mismatch")?, "parameters")?,
-                actuator_shared_parameters: texts(
-                    object(root, "mismatch")?,
-                    "actuator_parameters",
-                )?,
-                actuator_design: signal(
-                    object(object(root, "mismatch")?, "actuator_design")?,
-                    "variable",
-                )?,
-                actuator_design_value: number(
-                    object(object(root, "mismatch")?, "actuator_design")?,
-                    "value",
-                )?,
-                mismatch_key: text(object(root, "mismatch")?, "case_key")?,
-                mismatch_relative_tolerance: number(
-                    object(root, "mismatch")?,
-                    "relative_tolerance",
-                )?,
+                shared_parameters: texts(mismatch, "parameters")?,
+                actuator_shared_parameters: texts(mismatch, "actuator_parameters")?,
+                actuator_design: signal(design, "variable")?,
+                actuator_design_value: number(design, "value")?,
+                mismatch_key: text(mismatch, "case_key")?,
+                mismatch_relative_tolerance: number(mismatch, "relative_tolerance")?,
                 guidance: guidance(object(root, "step_size_guidance")?)?,
                 hold: signal(object(root, "input_derivatives")?, "hold")?,
             };

@@ -191,12 +191,8 @@ fn continuous() -> String {
 /// left empty (`guid=""`), written as `{8-4-4-4-12}` hex digits.
 pub fn fingerprint(xml: &str) -> String {
     let text = xml.replace("\r\n", "\n");
-    let blanked = match text.find("guid=\"") {
-        Some(at) => {
-            let value = at + "guid=\"".len();
-            let end = text[value..].find('"').map_or(text.len(), |n| value + n);
-            format!("{}{}", &text[..value], &text[end..])
-        }
+    let blanked = match guid_span(&text) {
+        Some((start, end)) => format!("{}{}", &text[..start], &text[end..]),
         None => text,
     };
     const OFFSET: u128 = 0x6c62272e07bb014262b821756295c58d;
@@ -215,18 +211,23 @@ pub fn fingerprint(xml: &str) -> String {
     )
 }
 
+/// Where the value of the first `guid="…"` attribute lies in `text` (start, end), if it has one.
+fn guid_span(text: &str) -> Option<(usize, usize)> {
+    let start = text.find("guid=\"")? + "guid=\"".len();
+    let end = text[start..].find('"').map_or(text.len(), |n| start + n);
+    Some((start, end))
+}
+
 /// An error naming the file and the GUID to write unless the model description's `guid` is
 /// its [`fingerprint`].
 pub fn check_guid(xml: &str, origin: &str) -> Result<(), String> {
-    let md: ModelDescription =
-        serde_xml_rs::from_str(xml).map_err(|e| format!("{origin}: cannot parse: {e}"))?;
+    let have = guid_span(xml).map_or("", |(start, end)| &xml[start..end]);
     let want = fingerprint(xml);
-    if md.guid == want {
+    if have == want {
         return Ok(());
     }
     Err(format!(
-        "{origin}: guid \"{}\" is not the fingerprint of the file's content (it changed): set guid=\"{want}\"",
-        md.guid
+        "{origin}: guid \"{have}\" is not the fingerprint of the file's content (it changed): set guid=\"{want}\""
     ))
 }
 
